@@ -213,3 +213,40 @@ def test_implausibility_is_zero_for_square_pixels_and_grows_with_skew() -> None:
     assert chosen.K[0, 1] == 0.0
     chosen = bundle.most_plausible([_model(skewed, 0.30), _model(square, 0.55)], cameras, 1.2)
     assert chosen.K[0, 1] == 80.0
+
+
+def test_batched_levenberg_marquardt_solves_each_problem_and_leaves_solved_ones_alone() -> None:
+    """Rosenbrock's residuals from three starts, one of them already at the minimum."""
+    from drake_ibvs.geometry.batched_lm import batched_levenberg_marquardt
+
+    calls = []
+
+    def rosenbrock(x: np.ndarray, with_jacobian: bool):
+        calls.append(len(x))
+        residuals = np.column_stack([10 * (x[:, 1] - x[:, 0] ** 2), 1 - x[:, 0]])
+        if not with_jacobian:
+            return residuals
+        jacobian = np.zeros((len(x), 2, 2))
+        jacobian[:, 0, 0], jacobian[:, 0, 1], jacobian[:, 1, 0] = -20 * x[:, 0], 10.0, -1.0
+        return residuals, jacobian
+
+    starts = np.array([[-1.2, 1.0], [2.0, -1.0], [1.0, 1.0]])
+    x, cost = batched_levenberg_marquardt(rosenbrock, starts, 200, tolerance=1e-14)
+    np.testing.assert_allclose(x, np.ones((3, 2)), atol=1e-6)
+    assert np.all(cost < 1e-12)
+    assert np.array_equal(x[2], starts[2])  # no step can improve a solved start
+    assert min(calls) < len(starts)  # finished starts drop out of the batch
+
+
+def test_plane_search_whitens_the_thin_projective_point_cloud() -> None:
+    """In F's projective frame the gripper is a pancake; the search frame makes it round."""
+    from drake_ibvs.geometry.plane_search import _whitening_frame
+
+    rng = np.random.default_rng(3)
+    flat = rng.normal(size=(10, 3)) * [300.0, 40.0, 0.05] + [150.0, 120.0, 2.0]
+    X = np.column_stack([flat, np.ones(10)]) * rng.uniform(0.5, 2.0, (10, 1))
+    Z = X @ _whitening_frame(X[None]).T
+    Z = Z[:, :3] / Z[:, 3:]
+    np.testing.assert_allclose(Z.mean(axis=0), 0, atol=1e-9)
+    np.testing.assert_allclose(Z.T @ Z / len(Z), np.eye(3), atol=1e-9)
+

@@ -21,27 +21,34 @@ def batched_levenberg_marquardt(
     """Minimise the sum of squares of each of `(C, N)` starts: x and costs `(C,)`.
 
     A Marquardt-scaled step per start and iteration (the systems are tiny, so one batched
-    solve does them all). Stops after `iterations`, or once every start has improved by
-    less than `tolerance` (relative) or stalled at a damping above `max_damping`.
+    solve does them all). A start is done once a step improves it by less than `tolerance`
+    (relative) or it stalls at a damping above `max_damping`; only the others go on, for
+    at most `iterations` steps.
     """
+    x = np.array(x, dtype=float)
     residuals, jacobian = evaluate(x, True)
     cost = np.sum(residuals**2, axis=1)
     damping = np.full(len(x), 1e-3)
+    active = np.arange(len(x))
     for _ in range(iterations):
-        normal = np.swapaxes(jacobian, 1, 2) @ jacobian  # (C, N, N)
-        gradient = np.einsum("crn,cr->cn", jacobian, residuals)
-        diagonal = np.einsum("cnn->cn", normal)
-        scale = damping[:, None] * diagonal + 1e-12 * diagonal.max(axis=1, keepdims=True)
+        normal = np.swapaxes(jacobian, 1, 2) @ jacobian  # (A, N, N)
+        gradient = np.einsum("arn,ar->an", jacobian, residuals)
+        diagonal = np.einsum("ann->an", normal)
+        scale = damping[active, None] * diagonal
+        scale += 1e-12 * diagonal.max(axis=1, keepdims=True)
         system = normal + scale[:, :, None] * np.eye(normal.shape[1])
         with np.errstate(all="ignore"):
-            trial = x - np.linalg.solve(system, gradient[..., None])[..., 0]
+            trial = x[active] - np.linalg.solve(system, gradient[..., None])[..., 0]
             trial_cost = np.sum(evaluate(trial, False) ** 2, axis=1)
-        better = np.isfinite(trial_cost) & (trial_cost < cost)
-        converged = better & (cost - trial_cost <= tolerance * cost)
-        x = np.where(better[:, None], trial, x)
-        cost = np.where(better, trial_cost, cost)
-        damping = np.where(better, damping / 3.0, damping * 4.0)
-        if np.all(converged | (damping > max_damping)):
+        previous = cost[active]
+        better = np.isfinite(trial_cost) & (trial_cost < previous)
+        converged = better & (previous - trial_cost <= tolerance * previous)
+        x[active] = np.where(better[:, None], trial, x[active])
+        cost[active] = np.where(better, trial_cost, previous)
+        damping[active] = np.where(better, damping[active] / 3.0, damping[active] * 4.0)
+        going = ~(converged | (damping[active] > max_damping))
+        if not going.any():
             break
-        residuals, jacobian = evaluate(x, True)
+        active = active[going]
+        residuals, jacobian = evaluate(x[active], True)
     return x, cost

@@ -23,12 +23,14 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares, minimize_scalar
+from scipy.optimize import minimize_scalar
 
 from drake_ibvs.geometry.batched_lm import batched_levenberg_marquardt
 from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 
 _K_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2))
+#: A fit has converged when a step lowers its cost by less than this fraction.
+FIT_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -280,36 +282,29 @@ def initial_model(
     return K, v, np.array(rotations), np.array(translations), Y[0]
 
 
-def fit_model(
-    B: np.ndarray,
-    e2: np.ndarray,
-    images: np.ndarray,
-    start: tuple[np.ndarray, ...],
-    max_iterations: int = 100,
-) -> EuclideanModel:
-    """Levenberg-Marquardt from `start` = (K, v, rotations, translations, points)."""
-    problem = _Problem(B, e2, images)
+def _pack_start(problem: _Problem, start: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The parameter vector of `start` = (K, v, rotations, translations, points)."""
     K, v, rotations, translations, points = start
     rotation_vectors = np.array([cv2.Rodrigues(R)[0].ravel() for R in rotations[1:]])
-    x0 = problem.pack(K, v, rotation_vectors.reshape(-1, 3), translations[1:], points)
-    fit = least_squares(
-        lambda x: problem.evaluate(x, False),
-        x0,
-        jac=lambda x: problem.evaluate(x, True)[1],
-        method="lm",
-        x_scale="jac",
-        max_nfev=max_iterations,
-        ftol=1e-15,
-        xtol=1e-15,
-        gtol=1e-15,
+    return problem.pack(K, v, rotation_vectors.reshape(-1, 3), translations[1:], points)
+
+
+def _fit_batch(problem: _Problem, x: np.ndarray, iterations: int) -> list[EuclideanModel]:
+    """Models adjusted from `(C, N)` parameter vectors by batched Levenberg-Marquardt."""
+    x, cost = batched_levenberg_marquardt(
+        problem.evaluate_batch, x, iterations, tolerance=FIT_TOLERANCE
     )
-    K, v, rotation_vectors, translations, points = problem.unpack(fit.x)
-    rotations = np.array([np.eye(3)] + [cv2.Rodrigues(r)[0] for r in rotation_vectors])
-    translations = np.vstack([np.zeros(3), translations])
-    residual = fit.fun.reshape(-1, 2)
-    return EuclideanModel(
-        K, v, rotations, translations, points, float(np.sqrt(np.mean(np.sum(residual**2, 1))))
-    )
+    models = []
+    for parameters, value in zip(x, cost, strict=True):
+        if not np.isfinite(value):
+            continue
+        K, v, rotation_vectors, translations, points = problem.unpack(parameters)
+        rotations = np.array([np.eye(3)] + [cv2.Rodrigues(r)[0] for r in rotation_vectors])
+        rms = float(np.sqrt(value / (problem.images.size / 2)))
+        models.append(
+            EuclideanModel(K, v, rotations, np.vstack([np.zeros(3), translations]), points, rms)
+        )
+    return sorted(models, key=lambda model: model.rms_px)
 
 
 def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarray) -> float:
@@ -358,25 +353,6 @@ def _starts(poses: np.ndarray, images: np.ndarray, planes: list[np.ndarray]) -> 
     return starts
 
 
-def fit_candidates(
-    poses: np.ndarray,
-    images: np.ndarray,
-    cameras: tuple[np.ndarray, np.ndarray],
-    planes: list[np.ndarray],
-    max_iterations: int = 100,
-) -> list[EuclideanModel]:
-    """A Euclidean model from each candidate plane at infinity, best RMS first.
-
-    `poses` `(J, M, 4)` and `cameras` in the canonical frame of F; `images` `(J, 2, M, 2)`.
-    Planes that cut through the gripper points are skipped.
-    """
-    B, e2 = cameras[1][:, :3], cameras[1][:, 3]
-    models = [
-        fit_model(B, e2, images, start, max_iterations) for start in _starts(poses, images, planes)
-    ]
-    return sorted(models, key=lambda model: model.rms_px)
-
-
 def screen_candidates(
     poses: np.ndarray,
     images: np.ndarray,
@@ -390,38 +366,14 @@ def screen_candidates(
 
     Batched Levenberg-Marquardt (:mod:`drake_ibvs.geometry.batched_lm`); best RMS first.
     """
-    B, e2 = cameras[1][:, :3], cameras[1][:, 3]
-    problem = _Problem(B, e2, images)
-    starts = []
-    for K, v, rotations, translations, points in _starts(poses, images, planes):
-        rotation_vectors = np.array([cv2.Rodrigues(R)[0].ravel() for R in rotations[1:]])
-        starts.append(problem.pack(K, v, rotation_vectors.reshape(-1, 3), translations[1:], points))
+    problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
+    starts = [_pack_start(problem, start) for start in _starts(poses, images, planes)]
     if not starts:
         return []
     x, cost = batched_levenberg_marquardt(
         problem.evaluate_batch, np.array(starts), screen_iterations
     )
-    best = np.argsort(cost)[:keep]
-    x, cost = batched_levenberg_marquardt(problem.evaluate_batch, x[best], polish_iterations)
-    models = []
-    for parameters, value in zip(x, cost, strict=True):
-        if not np.isfinite(value):
-            continue
-        K, v, rotation_vectors, translations, points = problem.unpack(parameters)
-        rotations = np.array([np.eye(3)] + [cv2.Rodrigues(r)[0] for r in rotation_vectors])
-        rms = float(np.sqrt(value / (images.size / 2)))
-        models.append(
-            EuclideanModel(K, v, rotations, np.vstack([np.zeros(3), translations]), points, rms)
-        )
-    return sorted(models, key=lambda model: model.rms_px)
-
-
-def refit(
-    model: EuclideanModel, cameras: tuple[np.ndarray, np.ndarray], images: np.ndarray
-) -> EuclideanModel:
-    """`model` adjusted to convergence (from a short fit)."""
-    start = (model.K, model.v, model.rotations, model.translations, model.points)
-    return fit_model(cameras[1][:, :3], cameras[1][:, 3], images, start)
+    return _fit_batch(problem, x[np.argsort(cost)[:keep]], polish_iterations)
 
 
 def most_plausible(

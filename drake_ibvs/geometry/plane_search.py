@@ -21,13 +21,19 @@ from drake_ibvs.geometry.batched_lm import batched_levenberg_marquardt
 INVALID_PX = 1e3
 
 
-def _normalising_frame(poses: np.ndarray) -> np.ndarray:
-    """`(4, 4)` T: in T X the points have centroid 0 and rms radius 1 (w assumed finite)."""
+def _whitening_frame(poses: np.ndarray) -> np.ndarray:
+    """`(4, 4)` affine T whitening the points: in T X they have centroid 0, unit covariance.
+
+    In the projective frame of F the gripper points are a thin pancake (its axes differ by
+    ~1000x), so only whitened coordinates make a grid of planes around them even.
+    """
     Z = (poses[..., :3] / poses[..., 3:]).reshape(-1, 3)
     centroid = Z.mean(axis=0)
-    radius = np.sqrt(np.mean(np.sum((Z - centroid) ** 2, axis=1)))
-    T = np.diag([1 / radius, 1 / radius, 1 / radius, 1.0])
-    T[:3, 3] = -centroid / radius
+    _, spread, axes = np.linalg.svd(Z - centroid, full_matrices=False)
+    spread = np.maximum(spread, 1e-12 * spread[0]) / np.sqrt(len(Z))
+    T = np.eye(4)
+    T[:3, :3] = axes / spread[:, None]
+    T[:3, 3] = -T[:3, :3] @ centroid
     return T
 
 
@@ -64,7 +70,7 @@ class _PlaneScore:
     """Pixel residuals `(P, R)` of trial planes q `(P, 3)`: the plane (q, -1), normalised."""
 
     def __init__(self, poses: np.ndarray, images: np.ndarray, cameras: tuple) -> None:
-        self.T = _normalising_frame(poses)
+        self.T = _whitening_frame(poses)
         self.poses = poses @ self.T.T  # (J, M, 4)
         self.cameras = np.stack(cameras) @ np.linalg.inv(self.T)  # (2, 3, 4)
         self.images = images  # (J, 2, M, 2)
