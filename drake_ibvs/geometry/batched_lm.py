@@ -17,38 +17,51 @@ def batched_levenberg_marquardt(
     iterations: int,
     tolerance: float = 1e-9,
     max_damping: float = 1e6,
+    prune_ratio: float | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Minimise the sum of squares of each of `(C, N)` starts: x and costs `(C,)`.
 
     A Marquardt-scaled step per start and iteration (the systems are tiny, so one batched
     solve does them all). A start is done once a step improves it by less than `tolerance`
-    (relative) or it stalls at a damping above `max_damping`; only the others go on, for
-    at most `iterations` steps.
+    (relative), its step no longer moves it, or it stalls at a damping above `max_damping`;
+    only the others go on, for at most `iterations` steps. With `prune_ratio`, a start is
+    also dropped once its cost exceeds that multiple of the best cost so far (when only the
+    best fits matter).
     """
     x = np.array(x, dtype=float)
     residuals, jacobian = evaluate(x, True)
     cost = np.sum(residuals**2, axis=1)
     damping = np.full(len(x), 1e-3)
     active = np.arange(len(x))
+    diagonal_index = np.arange(x.shape[1])
     for _ in range(iterations):
-        normal = np.swapaxes(jacobian, 1, 2) @ jacobian  # (A, N, N)
-        gradient = np.einsum("arn,ar->an", jacobian, residuals)
-        diagonal = np.einsum("ann->an", normal)
-        scale = damping[active, None] * diagonal
-        scale += 1e-12 * diagonal.max(axis=1, keepdims=True)
-        system = normal + scale[:, :, None] * np.eye(normal.shape[1])
+        transposed = np.swapaxes(jacobian, 1, 2)
+        system = transposed @ jacobian  # (A, N, N) normal equations, damped in place
+        gradient = transposed @ residuals[..., None]  # (A, N, 1)
+        diagonal = system[:, diagonal_index, diagonal_index]
+        system[:, diagonal_index, diagonal_index] += damping[active, None] * diagonal
+        system[:, diagonal_index, diagonal_index] += 1e-12 * diagonal.max(axis=1, keepdims=True)
         with np.errstate(all="ignore"):
-            trial = x[active] - np.linalg.solve(system, gradient[..., None])[..., 0]
-            trial_cost = np.sum(evaluate(trial, False) ** 2, axis=1)
+            step = np.linalg.solve(system, gradient)[..., 0]
+            trial = x[active] - step
+            # The Jacobian comes with the trial: most steps are taken, and one call per
+            # step halves the overhead of these small problems.
+            trial_residuals, trial_jacobian = evaluate(trial, True)
+            trial_cost = np.sum(trial_residuals**2, axis=1)
         previous = cost[active]
         better = np.isfinite(trial_cost) & (trial_cost < previous)
         converged = better & (previous - trial_cost <= tolerance * previous)
         x[active] = np.where(better[:, None], trial, x[active])
         cost[active] = np.where(better, trial_cost, previous)
+        residuals = np.where(better[:, None], trial_residuals, residuals)
+        jacobian = np.where(better[:, None, None], trial_jacobian, jacobian)
         damping[active] = np.where(better, damping[active] / 3.0, damping[active] * 4.0)
-        going = ~(converged | (damping[active] > max_damping))
+        # A step too small to move x (a start at its floating-point optimum) also ends it.
+        frozen = np.all(np.abs(step) <= 1e-14 * (np.abs(x[active]) + 1e-14), axis=1)
+        going = ~(converged | frozen | (damping[active] > max_damping))
+        if prune_ratio is not None:
+            going &= cost[active] <= prune_ratio * cost.min()
         if not going.any():
             break
-        active = active[going]
-        residuals, jacobian = evaluate(x[active], True)
+        active, residuals, jacobian = active[going], residuals[going], jacobian[going]
     return x, cost

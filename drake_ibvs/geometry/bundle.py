@@ -30,7 +30,7 @@ from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 
 _K_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2))
 #: A fit has converged when a step lowers its cost by less than this fraction.
-FIT_TOLERANCE = 1e-9
+FIT_TOLERANCE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -92,6 +92,9 @@ class _Problem:
         self.images = images  # (J, 2, M, 2)
         self.num_poses, _, self.num_points, _ = images.shape
         self.num_params = 8 + 6 * (self.num_poses - 1) + 3 * self.num_points
+        self._k_rows, self._k_cols = np.array(_K_ENTRIES).T
+        self._sources = np.stack([np.eye(3), B])  # dC/dK_ij = S[:, i] e_j^T, left and right
+        self._camera_offsets = np.stack([np.zeros(3), e2])  # (2, 3)
 
     def pack(self, K, v, rotation_vectors, translations, points) -> np.ndarray:
         return np.concatenate(
@@ -122,22 +125,24 @@ class _Problem:
     def evaluate_batch(self, x: np.ndarray, with_jacobian: bool):
         """:meth:`evaluate` for `(C, N)` parameter vectors at once: `(C, R)`, `(C, R, N)`."""
         C, M, J = len(x), self.num_points, self.num_poses
-        K = np.tile(np.eye(3), (C, 1, 1))
-        rows, cols = np.array(_K_ENTRIES).T
+        K = np.zeros((C, 3, 3))
+        K[:, 2, 2] = 1.0
+        rows, cols = self._k_rows, self._k_cols
         K[:, rows, cols] = x[:, :5]
         v = x[:, 5:8]
         pose_parameters = x[:, 8 : 8 + 6 * (J - 1)].reshape(C, J - 1, 6)
         points = x[:, 8 + 6 * (J - 1) :].reshape(C, M, 3)
-        rotations = np.tile(np.eye(3), (C, J, 1, 1))
+        rotations = np.empty((C, J, 3, 3))
+        rotations[:, 0] = np.eye(3)
         derivatives = np.empty((C, J - 1, 3, 3, 3))
         for c in range(C):
             for j in range(J - 1):
                 rotations[c, j + 1], derivatives[c, j] = _rodrigues(pose_parameters[c, j, :3])
-        offsets = np.concatenate([np.zeros((C, 1, 3)), pose_parameters[..., 3:]], axis=1)
-        Z = np.einsum("cjab,cmb->cjma", rotations, points) + offsets[:, :, None]  # (C,J,M,3)
+        Z = rotations @ np.swapaxes(points, 1, 2)[:, None]  # (C, J, 3, M)
+        Z = np.swapaxes(Z, 2, 3)  # (C, J, M, 3)
+        Z[:, 1:] += pose_parameters[..., None, 3:]
         cameras = np.stack([K, self.B @ K + self.e2[None, :, None] * v[:, None, :]], axis=1)
-        camera_offsets = np.stack([np.zeros(3), self.e2])  # (2, 3)
-        w = np.einsum("ckab,cjmb->cjkma", cameras, Z) + camera_offsets[None, None, :, None]
+        w = np.einsum("ckab,cjmb->cjkma", cameras, Z) + self._camera_offsets[None, None, :, None]
         uv = w[..., :2] / w[..., 2:]  # (C, J, 2, M, 2)
         residuals = (uv - self.images).reshape(C, -1)
         if not with_jacobian:
@@ -146,9 +151,7 @@ class _Problem:
         d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
         d_uv[..., 2] = -uv / w[..., 2:]
         jacobian = np.zeros((C, J, 2, M, 2, self.num_params))
-        # K entries: dC/dK_ij = S[:, i] e_j^T with S = I (left) or B (right).
-        sources = np.stack([np.eye(3), self.B])
-        through = np.einsum("cjkmxa,kai->cjkmxi", d_uv, sources)
+        through = np.einsum("cjkmxa,kai->cjkmxi", d_uv, self._sources)
         jacobian[..., :5] = through[..., rows] * Z[:, :, None, :, None][..., cols]
         jacobian[:, :, 1, :, :, 5:8] = (d_uv[:, :, 1] @ self.e2)[..., None] * Z[:, :, :, None]
         d_Z = np.einsum("cjkmxa,ckab->cjkmxb", d_uv, cameras)  # (C, J, 2, M, 2, 3)
@@ -210,26 +213,25 @@ def _conic_in_prior_frame(affine_linear: list[np.ndarray], prior: np.ndarray) ->
     prior = prior / np.linalg.norm(prior)
     if len(affine_linear) > 1:
         index = np.triu_indices(3)
-        basis = []
-        for i, j in zip(*index, strict=True):
-            E = np.zeros((3, 3))
-            E[i, j] = E[j, i] = 1.0
-            basis.append(E)
-        rows = []
-        for M in affine_linear:
-            M = M / np.cbrt(abs(np.linalg.det(M)))
-            rows.append(np.array([(M.T @ E @ M - E)[index] for E in basis]).T)
-        _, singular, vt = np.linalg.svd(np.vstack(rows))
+        basis = np.zeros((6, 3, 3))  # symmetric unit matrices E_ij = E_ji
+        basis[np.arange(6), index[0], index[1]] = 1.0
+        basis[np.arange(6), index[1], index[0]] = 1.0
+        motions = np.array(affine_linear)
+        motions /= np.cbrt(np.abs(np.linalg.det(motions)))[:, None, None]
+        # the invariance M^T omega M = omega, linear in omega's six entries: (P, 6, 6)
+        moved = np.einsum("pba,ebc,pcd->pead", motions, basis, motions) - basis
+        rows = np.swapaxes(moved[:, :, index[0], index[1]], 1, 2).reshape(-1, 6)
+        _, singular, vt = np.linalg.svd(rows)
         omega = np.zeros((3, 3))
         omega[index] = vt[-1]
         omega = omega + omega.T - np.diag(np.diag(omega))
         omega *= np.sign(np.trace(omega))
         if singular[-2] > 1e-6 * singular[0] and np.linalg.eigvalsh(omega)[0] > 0:
             return omega
-    cones = [cone for M in affine_linear if (cone := _invariant_conics(M)) is not None]
-    if not cones:  # every motion a translation: omega is not constrained
+    cones = (cone for M in affine_linear if (cone := _invariant_conics(M)) is not None)
+    cone = next(cones, None)
+    if cone is None:  # every motion a translation: omega is not constrained
         return prior
-    cone = cones[0]
     gram = np.einsum("aij,bij->ab", cone, cone)
     weights = np.linalg.solve(gram, np.einsum("aij,ij->a", cone, prior))
     weights = np.maximum(weights, 1e-3 * np.max(np.abs(weights)) + 1e-12)
@@ -245,12 +247,16 @@ def _upper_cholesky_of_inverse(omega: np.ndarray) -> np.ndarray:
     return K / K[2, 2]
 
 
-def _kabsch(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid (R, t) minimising |R source + t - target| for `(M, 3)` point sets."""
-    cs, ct = source.mean(axis=0), target.mean(axis=0)
-    u, _, vt = np.linalg.svd((target - ct).T @ (source - cs))
-    d = np.sign(np.linalg.det(u @ vt))
-    R = u @ np.diag([1.0, 1.0, d]) @ vt
+def _kabsch(source: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rigid (R, t) `(P, 3, 3)`, `(P, 3)` minimising |R source + t - target| for each target.
+
+    `source` `(M, 3)`, `targets` `(P, M, 3)`.
+    """
+    cs, ct = source.mean(axis=0), targets.mean(axis=1)
+    u, _, vt = np.linalg.svd(np.swapaxes(targets - ct[:, None], 1, 2) @ (source - cs))
+    flip = np.ones((len(targets), 3))
+    flip[:, 2] = np.sign(np.linalg.det(u @ vt))
+    R = (u * flip[:, None]) @ vt
     return R, ct - R @ cs
 
 
@@ -268,18 +274,17 @@ def initial_model(
     affine_points = poses @ A_affine.T
     Z = affine_points[..., :3] / affine_points[..., 3:]
     source = np.column_stack([Z[0], np.ones(len(Z[0]))])
-    linear_parts = [np.linalg.lstsq(source, target, rcond=None)[0][:3].T for target in Z[1:]]
+    affine = np.linalg.pinv(source) @ Z[1:]  # (J - 1, 4, 3): every pose's affine fit
+    linear_parts = list(np.swapaxes(affine[:, :3], 1, 2))
     prior_K = np.array([[pixel_scale, 0, 0], [0, pixel_scale, 0], [0, 0, 1.0]])
     prior = np.linalg.inv(prior_K @ prior_K.T)
     K = _upper_cholesky_of_inverse(_conic_from_motions(linear_parts, prior))
     v = -K.T @ plane[:3]
     Y = np.linalg.solve(K, Z.reshape(-1, 3).T).T.reshape(Z.shape)
-    rotations, translations = [np.eye(3)], [np.zeros(3)]
-    for pose in Y[1:]:
-        R, t = _kabsch(Y[0], pose)
-        rotations.append(R)
-        translations.append(t)
-    return K, v, np.array(rotations), np.array(translations), Y[0]
+    R, t = _kabsch(Y[0], Y[1:])
+    rotations = np.concatenate([np.eye(3)[None], R])
+    translations = np.concatenate([np.zeros((1, 3)), t])
+    return K, v, rotations, translations, Y[0]
 
 
 def _pack_start(problem: _Problem, start: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -289,10 +294,12 @@ def _pack_start(problem: _Problem, start: tuple[np.ndarray, ...]) -> np.ndarray:
     return problem.pack(K, v, rotation_vectors.reshape(-1, 3), translations[1:], points)
 
 
-def _fit_batch(problem: _Problem, x: np.ndarray, iterations: int) -> list[EuclideanModel]:
+def _fit_batch(
+    problem: _Problem, x: np.ndarray, iterations: int, prune_ratio: float | None = None
+) -> list[EuclideanModel]:
     """Models adjusted from `(C, N)` parameter vectors by batched Levenberg-Marquardt."""
     x, cost = batched_levenberg_marquardt(
-        problem.evaluate_batch, x, iterations, tolerance=FIT_TOLERANCE
+        problem.evaluate_batch, x, iterations, tolerance=FIT_TOLERANCE, prune_ratio=prune_ratio
     )
     models = []
     for parameters, value in zip(x, cost, strict=True):
@@ -361,10 +368,13 @@ def screen_candidates(
     keep: int,
     screen_iterations: int = 15,
     polish_iterations: int = 200,
+    prune_ratio: float | None = None,
 ) -> list[EuclideanModel]:
     """Models from many candidate planes: all adjusted briefly, the `keep` best further.
 
     Batched Levenberg-Marquardt (:mod:`drake_ibvs.geometry.batched_lm`); best RMS first.
+    With `prune_ratio`, a fit is no longer polished once its cost exceeds that multiple of
+    the best one's.
     """
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
     starts = [_pack_start(problem, start) for start in _starts(poses, images, planes)]
@@ -373,7 +383,7 @@ def screen_candidates(
     x, cost = batched_levenberg_marquardt(
         problem.evaluate_batch, np.array(starts), screen_iterations
     )
-    return _fit_batch(problem, x[np.argsort(cost)[:keep]], polish_iterations)
+    return _fit_batch(problem, x[np.argsort(cost)[:keep]], polish_iterations, prune_ratio)
 
 
 def most_plausible(

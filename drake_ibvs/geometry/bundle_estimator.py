@@ -23,11 +23,14 @@ SEARCH = {
 }
 #: Every start is adjusted briefly; (how many of the best, iterations) are then adjusted
 #: further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`).
-SCREEN_ITERATIONS = 15
-POLISH = {"two_poses": (4, 200), "extra_poses": (2, 100)}
+SCREEN_ITERATIONS = 10
+POLISH = {"two_poses": (4, 100), "extra_poses": (2, 100)}
 #: Fits within this factor of the best RMS count as equally good; among them the one with
 #: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle.most_plausible`).
 SIMILAR_FIT = 1.2
+#: A fit whose cost exceeds this multiple of the best one's (RMS ratio 1.41 > SIMILAR_FIT)
+#: cannot be chosen, so its polish stops.
+PRUNE_RATIO = 2.0
 #: A fit is poor, and the result carries a warning, when its RMS exceeds this multiple of
 #: F's epipolar RMS (plus a floor, px): for a good fit both measure the same image noise.
 POOR_FIT_RATIO = 3.0
@@ -81,7 +84,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         return estimate_linear(recon)
     keep, iterations = POLISH["two_poses" if len(poses) == 2 else "extra_poses"]
     finals = screen_candidates(
-        poses, recon.images, canonical, planes, keep, SCREEN_ITERATIONS, iterations
+        poses, recon.images, canonical, planes, keep, SCREEN_ITERATIONS, iterations, PRUNE_RATIO
     )
     if not finals:
         raise DrakeIbvsError(
