@@ -250,3 +250,34 @@ def test_plane_search_whitens_the_thin_projective_point_cloud() -> None:
     np.testing.assert_allclose(Z.mean(axis=0), 0, atol=1e-9)
     np.testing.assert_allclose(Z.T @ Z / len(Z), np.eye(3), atol=1e-9)
 
+
+
+def _projective_to_true(X_projective: np.ndarray, X_true: np.ndarray) -> np.ndarray:
+    """The `(4, 4)` T with X_true ~ T X_projective, by DLT over `(K, 4)` point pairs."""
+    rows = []
+    for x, y in zip(X_projective, X_true, strict=True):
+        for i in range(3):
+            row = np.zeros(16)
+            row[4 * i : 4 * i + 4] = y[3] * x
+            row[12:] = -y[i] * x
+            rows.append(row)
+    return np.linalg.svd(np.array(rows))[2][-1].reshape(4, 4)
+
+
+def test_scene_points_leave_the_true_plane_at_infinity_on_one_side(scene) -> None:
+    """Calibration points join the gripper points in the quasi-affine test; outliers don't."""
+    from drake_ibvs.geometry.reconstruction import reconstruct
+
+    P, P2, X = scene
+    gripper, calibration = X[:5], X[5:]
+    image = np.stack([project(P, gripper), project(P2, gripper)])
+    calibration_images = np.stack([project(P, calibration), project(P2, calibration)])
+    calibration_images[1, :3] += [[40.0, -30.0], [-35.0, 45.0], [50.0, 50.0]]  # outliers
+    recon = reconstruct(np.stack([image, image]), calibration_images, "ransac")
+    assert len(recon.scene_points) == len(calibration) - 3
+    working = np.vstack([recon.poses[0], recon.scene_points])
+    T = _projective_to_true(working, np.vstack([gripper, calibration[3:]]))
+    plane_at_infinity = T.T @ np.array([0.0, 0.0, 0.0, 1.0])
+    assert bundle.quasi_affine(plane_at_infinity, working)
+    through_the_scene = np.linalg.svd(recon.scene_points[:3])[2][-1]
+    assert not bundle.quasi_affine(through_the_scene, working)

@@ -40,7 +40,9 @@ def batched_levenberg_marquardt(
         gradient = transposed @ residuals[..., None]  # (A, N, 1)
         diagonal = system[:, diagonal_index, diagonal_index]
         system[:, diagonal_index, diagonal_index] += damping[active, None] * diagonal
-        system[:, diagonal_index, diagonal_index] += 1e-12 * diagonal.max(axis=1, keepdims=True)
+        # (a floor keeps a start with a vanishing Jacobian solvable: its step is 0)
+        floor = 1e-12 * diagonal.max(axis=1, keepdims=True) + 1e-300
+        system[:, diagonal_index, diagonal_index] += floor
         with np.errstate(all="ignore"):
             step = np.linalg.solve(system, gradient)[..., 0]
             trial = x[active] - step

@@ -27,6 +27,7 @@ from scipy.optimize import minimize_scalar
 
 from drake_ibvs.geometry.batched_lm import batched_levenberg_marquardt
 from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
+from drake_ibvs.geometry.triangulation import orient_by_first_camera
 
 _K_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2))
 #: A fit has converged when a step lowers its cost by less than this fraction.
@@ -345,14 +346,26 @@ def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarr
     return float(np.sqrt(fit.fun / 4))
 
 
-def _starts(poses: np.ndarray, images: np.ndarray, planes: list[np.ndarray]) -> list[tuple]:
-    """:func:`initial_model` for each plane that does not cut through the gripper points."""
+def quasi_affine(plane: np.ndarray, points: np.ndarray) -> bool:
+    """True if `plane` `(4,)` has all consistently signed `(K, 4)` points on one side.
+
+    The plane at infinity never separates points seen in front of the cameras (nor cuts
+    through them), so a candidate that does is no plane at infinity.
+    """
+    sides = points @ plane
+    return bool(np.all(sides > 0) or np.all(sides < 0))
+
+
+def _starts(
+    poses: np.ndarray, images: np.ndarray, planes: list[np.ndarray], scene_points: np.ndarray
+) -> list[tuple]:
+    """:func:`initial_model` for each plane that leaves all the points on one side."""
     pixel_scale = float(np.max(np.abs(images)))
+    points = np.vstack([poses.reshape(-1, 4), scene_points])
     starts = []
     for plane in planes:
-        sides = np.sign(poses.reshape(-1, 4) @ plane)
-        if plane[3] == 0 or not np.all(sides == sides[0]):
-            continue  # the plane at infinity may not cut through the gripper points
+        if plane[3] == 0 or not quasi_affine(plane, points):
+            continue
         try:
             starts.append(initial_model(poses, plane, pixel_scale))
         except np.linalg.LinAlgError:
@@ -369,15 +382,20 @@ def screen_candidates(
     screen_iterations: int = 15,
     polish_iterations: int = 200,
     prune_ratio: float | None = None,
+    scene_points: np.ndarray | None = None,
 ) -> list[EuclideanModel]:
     """Models from many candidate planes: all adjusted briefly, the `keep` best further.
 
     Batched Levenberg-Marquardt (:mod:`drake_ibvs.geometry.batched_lm`); best RMS first.
     With `prune_ratio`, a fit is no longer polished once its cost exceeds that multiple of
-    the best one's.
+    the best one's. Planes that separate the gripper points or the `scene_points` `(N, 4)`
+    (same frame) are not tried.
     """
+    scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
-    starts = [_pack_start(problem, start) for start in _starts(poses, images, planes)]
+    starts = [
+        _pack_start(problem, start) for start in _starts(poses, images, planes, scene_points)
+    ]
     if not starts:
         return []
     x, cost = batched_levenberg_marquardt(
@@ -387,14 +405,27 @@ def screen_candidates(
 
 
 def most_plausible(
-    models: list[EuclideanModel], cameras: tuple[np.ndarray, np.ndarray], tolerance: float
+    models: list[EuclideanModel],
+    cameras: tuple[np.ndarray, np.ndarray],
+    tolerance: float,
+    scene_points: np.ndarray | None = None,
 ) -> EuclideanModel:
     """Among models within `tolerance` x the best RMS, the one with the squarest pixels.
 
     With few poses the least-squares optimum is not always the true motion: distinct
-    solutions fit the pixels almost equally well, and only the wrong ones need strongly
-    skewed or stretched cameras (:func:`intrinsics_implausibility`).
+    solutions fit the pixels almost equally well, and the wrong ones tend to put the plane
+    at infinity through the scene (:func:`quasi_affine`, tested on the gripper points and
+    on `scene_points` `(N, 4)`, same frame) or to need skewed or stretched cameras
+    (:func:`intrinsics_implausibility`). Models that pass the first test are preferred.
     """
+    scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
+    admissible = []
+    for model in models:
+        gripper = np.vstack([model.projective_points(pose) for pose in range(len(model.rotations))])
+        points = orient_by_first_camera(cameras[0], np.vstack([gripper, scene_points]))
+        if quasi_affine(model.plane_at_infinity, points):
+            admissible.append(model)
+    models = admissible or models
     best = min(model.rms_px for model in models)
     close = [model for model in models if model.rms_px <= tolerance * best + 1e-12]
     B, e2 = cameras[1][:, :3], cameras[1][:, 3]

@@ -18,13 +18,13 @@ from drake_ibvs.geometry.screw import analyse_screw
 #: poses leave near-ties at the paper's noise level, which need many diverse starts; extra
 #: poses pin the plane down, and fewer do.
 SEARCH = {
-    "two_poses": {"num_candidates": 3, "num_polished": 8, "iterations": 40, "num_unpolished": 40},
+    "two_poses": {"num_candidates": 3, "num_polished": 8, "iterations": 40, "num_unpolished": 80},
     "extra_poses": {"num_candidates": 1, "num_polished": 2, "iterations": 5, "num_unpolished": 10},
 }
 #: Every start is adjusted briefly; (how many of the best, iterations) are then adjusted
 #: further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`).
 SCREEN_ITERATIONS = 10
-POLISH = {"two_poses": (4, 100), "extra_poses": (2, 100)}
+POLISH = {"two_poses": (6, 100), "extra_poses": (2, 100)}
 #: Fits within this factor of the best RMS count as equally good; among them the one with
 #: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle.most_plausible`).
 SIMILAR_FIT = 1.2
@@ -54,7 +54,9 @@ def _candidate_planes(recon: Reconstruction) -> list[np.ndarray]:
         if screw.plane_at_infinity is not None:
             seeds.append(screw.plane_at_infinity)
     options = SEARCH["two_poses" if len(motions) == 1 else "extra_poses"]
-    planes = candidate_planes(poses, recon.images, recon.cameras, seeds, **options)
+    planes = candidate_planes(
+        poses, recon.images, recon.cameras, seeds, scene_points=recon.scene_points, **options
+    )
     if screw is not None and screw.kind == "pure_translation":
         # Every plane through the translation's point at infinity is fixed by a pure
         # translation, so the search cannot single pi_inf out; the DLT's own plane can.
@@ -83,8 +85,17 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     if not planes:
         return estimate_linear(recon)
     keep, iterations = POLISH["two_poses" if len(poses) == 2 else "extra_poses"]
+    scene_points = recon.scene_points @ G
     finals = screen_candidates(
-        poses, recon.images, canonical, planes, keep, SCREEN_ITERATIONS, iterations, PRUNE_RATIO
+        poses,
+        recon.images,
+        canonical,
+        planes,
+        keep,
+        SCREEN_ITERATIONS,
+        iterations,
+        PRUNE_RATIO,
+        scene_points,
     )
     if not finals:
         raise DrakeIbvsError(
@@ -92,7 +103,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
             "stereo views are inconsistent with one rigid gripper; check the "
             "correspondences"
         )
-    model = most_plausible(finals, canonical, SIMILAR_FIT)
+    model = most_plausible(finals, canonical, SIMILAR_FIT, scene_points)
     warnings = ()
     limit = POOR_FIT_RATIO * recon.epipolar_rms_px + POOR_FIT_FLOOR_PX
     if model.rms_px > limit:

@@ -69,9 +69,12 @@ def nearest_rotation_conjugates(linear: np.ndarray) -> tuple[np.ndarray, np.ndar
 class _PlaneScore:
     """Pixel residuals `(P, R)` of trial planes q `(P, 3)`: the plane (q, -1), normalised."""
 
-    def __init__(self, poses: np.ndarray, images: np.ndarray, cameras: tuple) -> None:
+    def __init__(
+        self, poses: np.ndarray, images: np.ndarray, cameras: tuple, scene_points: np.ndarray
+    ) -> None:
         self.T = _whitening_frame(poses)
         self.poses = poses @ self.T.T  # (J, M, 4)
+        self.scene_points = scene_points @ self.T.T  # (N, 4), signed like the poses
         self.cameras = np.stack(cameras) @ np.linalg.inv(self.T)  # (2, 3, 4)
         self.images = images  # (J, 2, M, 2)
 
@@ -89,7 +92,9 @@ class _PlaneScore:
     def __call__(self, q: np.ndarray) -> np.ndarray:
         q = np.atleast_2d(q)
         w = np.einsum("jmi,pi->pjm", self.poses[..., :3], q) - self.poses[None, ..., 3]
-        valid = np.all(w > 0, axis=(1, 2)) | np.all(w < 0, axis=(1, 2))
+        scene = np.einsum("ni,pi->pn", self.scene_points[:, :3], q) - self.scene_points[:, 3]
+        w_all = np.concatenate([w.reshape(len(q), -1), scene], axis=1)
+        valid = np.all(w_all > 0, axis=1) | np.all(w_all < 0, axis=1)  # quasi-affine
         w = np.where(valid[:, None, None], w, 1.0)
         Z = self.poses[None, ..., :3] / w[..., None]  # (P, J, M, 3)
         source = np.concatenate([Z[:, 0], np.ones(Z.shape[:1] + Z.shape[2:3] + (1,))], -1)
@@ -148,6 +153,7 @@ def candidate_planes(
     radii: tuple[float, ...] = (0.2, 0.45, 0.7, 0.9),
     iterations: int = 40,
     num_unpolished: int = 0,
+    scene_points: np.ndarray | None = None,
 ) -> list[np.ndarray]:
     """The `num_candidates` best distinct planes `(4,)` from `seeds` and a grid, polished.
 
@@ -156,9 +162,11 @@ def candidate_planes(
     normalised to the points (|q| < 1 / max radius: the plane misses the points); the
     `num_polished` best are polished (at most `iterations` LM steps). `num_unpolished`
     further distinct grid planes, best score first, are appended (diverse starts for a
-    search by bundle adjustment).
+    search by bundle adjustment). Planes that separate the gripper points or the
+    `scene_points` `(N, 4)` (same frame and signs) are invalid.
     """
-    score = _PlaneScore(poses, images, cameras)
+    scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
+    score = _PlaneScore(poses, images, cameras, scene_points)
     normalised = score.poses
     max_radius = np.max(np.linalg.norm(normalised[..., :3] / normalised[..., 3:], axis=-1))
     starts = [np.zeros((1, 3))]

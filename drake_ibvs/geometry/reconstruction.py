@@ -14,6 +14,11 @@ from drake_ibvs.geometry.epipolar import (
 from drake_ibvs.geometry.projective_frame import frame_with_finite_points, separating_plane
 from drake_ibvs.geometry.triangulation import triangulate
 
+#: Calibration points farther from their epipolar lines than this multiple of the median
+#: distance (and than the floor, px) are treated as outliers.
+INLIER_DISTANCE = 5.0
+INLIER_FLOOR_PX = 1.0
+
 
 @dataclass(frozen=True)
 class Reconstruction:
@@ -27,6 +32,10 @@ class Reconstruction:
         poses: `(J, M, 4)` gripper points at every pose: initial, goal, then extra poses.
         images: `(J, 2, M, 2)` the measured pixels of those points.
         epipolar_rms_px: RMS symmetric epipolar distance of all correspondences under F.
+        scene_points: `(N, 4)` the calibration points consistent with F, signed like the
+            gripper points (positive projective depth in the first camera). The plane at
+            infinity has every one of them, and every gripper point, on the same side: the
+            reconstruction it gives is quasi-affine (Hartley 1998, "Chirality").
     """
 
     F: np.ndarray
@@ -35,6 +44,7 @@ class Reconstruction:
     poses: np.ndarray
     images: np.ndarray
     epipolar_rms_px: float
+    scene_points: np.ndarray
 
 
 def reconstruct(
@@ -66,6 +76,12 @@ def reconstruct(
     G = frame_with_finite_points(separating_plane(X))
     poses = (X @ G.T).reshape(num_poses, num_points, 4)
     epipolar = symmetric_epipolar_distance(F, left, right)
+    scene_points = np.zeros((0, 4))
+    if calibration is not None:
+        # Outliers (a robust F ignores them) may land anywhere: only consistent points count.
+        limit = max(INLIER_DISTANCE * np.median(epipolar), INLIER_FLOOR_PX)
+        consistent = epipolar[: calibration.shape[1]] <= limit
+        scene_points = triangulate(P, P2, calibration[0][consistent], calibration[1][consistent], F)
     return Reconstruction(
         F=F,
         cameras=(P @ G.T, P2 @ G.T),
@@ -73,4 +89,5 @@ def reconstruct(
         poses=poses,
         images=images,
         epipolar_rms_px=float(np.sqrt(np.mean(epipolar**2))),
+        scene_points=scene_points @ G.T,
     )
