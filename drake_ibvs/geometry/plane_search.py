@@ -6,9 +6,11 @@ and for a rigid motion L is conjugate to a rotation (eigenvalues {1, e^{+-i thet
 det L = 1). A trial plane is scored in pixels: fit L, t by least squares, move L's
 eigenvalues to the nearest rotation's, and transfer the first pose to every other one and
 back, measuring the error against the images in both cameras. Every trial plane is a row
-of one vectorised computation; planes on a grid around the points are scored, and the
-best are polished together by a batched Levenberg-Marquardt. (The DLT's own fixed plane is
-far too noisy to start from at the paper's noise level.)
+of one vectorised computation; planes on a grid around the points (in whitened
+coordinates: in the frame of F the points are a thin pancake) are scored, and the best are
+polished together by a batched Levenberg-Marquardt. Planes that separate the points, or
+the calibration points, are no planes at infinity and are charged as invalid. (The DLT's
+own fixed plane is far too noisy to start from at the paper's noise level.)
 """
 
 from __future__ import annotations
