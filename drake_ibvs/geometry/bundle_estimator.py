@@ -14,9 +14,9 @@ from drake_ibvs.geometry.screw import analyse_screw
 
 #: The search for the plane at infinity (:func:`plane_search.candidate_planes
 #: <drake_ibvs.geometry.plane_search.candidate_planes>`): a few planes polished by their
-#: pixel score, then further grid planes, best score first. Two
-#: poses leave near-ties at the paper's noise level, which need many diverse starts; extra
-#: poses pin the plane down, and fewer do.
+#: pixel score, then further grid planes, best score first. Two poses leave near-ties at
+#: the paper's noise level, which need many diverse starts; extra poses pin the plane down,
+#: and fewer do.
 SEARCH = {
     "two_poses": {"num_candidates": 3, "num_polished": 8, "iterations": 40, "num_unpolished": 80},
     "extra_poses": {"num_candidates": 1, "num_polished": 2, "iterations": 5, "num_unpolished": 10},
