@@ -302,17 +302,16 @@ def _fit_batch(
     x, cost = batched_levenberg_marquardt(
         problem.evaluate_batch, x, iterations, tolerance=FIT_TOLERANCE, prune_ratio=prune_ratio
     )
-    models = []
-    for parameters, value in zip(x, cost, strict=True):
-        if not np.isfinite(value):
-            continue
-        K, v, rotation_vectors, translations, points = problem.unpack(parameters)
-        rotations = np.array([np.eye(3)] + [cv2.Rodrigues(r)[0] for r in rotation_vectors])
-        rms = float(np.sqrt(value / (problem.images.size / 2)))
-        models.append(
-            EuclideanModel(K, v, rotations, np.vstack([np.zeros(3), translations]), points, rms)
-        )
+    models = [_model(problem, p, c) for p, c in zip(x, cost, strict=True) if np.isfinite(c)]
     return sorted(models, key=lambda model: model.rms_px)
+
+
+def _model(problem: _Problem, parameters: np.ndarray, cost: float) -> EuclideanModel:
+    """The model of `(N,)` parameters whose sum of squared residuals is `cost`."""
+    K, v, rotation_vectors, translations, points = problem.unpack(parameters)
+    rotations = np.array([np.eye(3)] + [cv2.Rodrigues(r)[0] for r in rotation_vectors])
+    rms = float(np.sqrt(cost / (problem.images.size / 2)))
+    return EuclideanModel(K, v, rotations, np.vstack([np.zeros(3), translations]), points, rms)
 
 
 def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarray) -> float:
@@ -389,7 +388,8 @@ def screen_candidates(
     Batched Levenberg-Marquardt (:mod:`drake_ibvs.geometry.batched_lm`); best RMS first.
     With `prune_ratio`, a fit is no longer polished once its cost exceeds that multiple of
     the best one's. Planes that separate the gripper points or the `scene_points` `(N, 4)`
-    (same frame) are not tried.
+    (same frame) are not tried, and fits that end up separating them
+    (:func:`is_admissible`) are polished only when too few others are left.
     """
     scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
@@ -401,7 +401,25 @@ def screen_candidates(
     x, cost = batched_levenberg_marquardt(
         problem.evaluate_batch, np.array(starts), screen_iterations
     )
-    return _fit_batch(problem, x[np.argsort(cost)[:keep]], polish_iterations, prune_ratio)
+    order = [index for index in np.argsort(cost) if np.isfinite(cost[index])]
+    admissible: list[int] = []
+    for index in order:  # the best `keep` admissible fits, then the best of the others
+        if is_admissible(_model(problem, x[index], cost[index]), cameras, scene_points):
+            admissible.append(index)
+            if len(admissible) == keep:
+                break
+    best = (admissible + [index for index in order if index not in admissible])[:keep]
+    return _fit_batch(problem, x[best], polish_iterations, prune_ratio)
+
+
+def is_admissible(
+    model: EuclideanModel, cameras: tuple[np.ndarray, np.ndarray], scene_points: np.ndarray
+) -> bool:
+    """True if the plane at infinity of `model` leaves its gripper points (every pose) and
+    the `(N, 4)` `scene_points` (canonical frame, signed by the first camera) on one side."""
+    gripper = np.vstack([model.projective_points(pose) for pose in range(len(model.rotations))])
+    points = orient_by_first_camera(cameras[0], np.vstack([gripper, scene_points]))
+    return quasi_affine(model.plane_at_infinity, points)
 
 
 def most_plausible(
@@ -419,12 +437,7 @@ def most_plausible(
     (:func:`intrinsics_implausibility`). Models that pass the first test are preferred.
     """
     scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
-    admissible = []
-    for model in models:
-        gripper = np.vstack([model.projective_points(pose) for pose in range(len(model.rotations))])
-        points = orient_by_first_camera(cameras[0], np.vstack([gripper, scene_points]))
-        if quasi_affine(model.plane_at_infinity, points):
-            admissible.append(model)
+    admissible = [model for model in models if is_admissible(model, cameras, scene_points)]
     models = admissible or models
     best = min(model.rms_px for model in models)
     close = [model for model in models if model.rms_px <= tolerance * best + 1e-12]

@@ -21,9 +21,10 @@ SEARCH = {
     "two_poses": {"num_candidates": 3, "num_polished": 8, "iterations": 40, "num_unpolished": 80},
     "extra_poses": {"num_candidates": 1, "num_polished": 2, "iterations": 5, "num_unpolished": 10},
 }
-#: Every start is adjusted briefly; (how many of the best, iterations) are then adjusted
-#: further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`).
-SCREEN_ITERATIONS = 10
+#: Every start is adjusted briefly (iterations); (how many of the best, iterations) are then
+#: adjusted further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`). Two poses
+#: leave slow, nearly flat valleys, so their screening runs longer.
+SCREEN_ITERATIONS = {"two_poses": 30, "extra_poses": 10}
 POLISH = {"two_poses": (6, 100), "extra_poses": (2, 100)}
 #: Fits within this factor of the best RMS count as equally good; among them the one with
 #: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle.most_plausible`).
@@ -84,7 +85,8 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     planes = [G.T @ plane for plane in _candidate_planes(recon)]
     if not planes:
         return estimate_linear(recon)
-    keep, iterations = POLISH["two_poses" if len(poses) == 2 else "extra_poses"]
+    case = "two_poses" if len(poses) == 2 else "extra_poses"
+    keep, iterations = POLISH[case]
     scene_points = recon.scene_points @ G
     finals = screen_candidates(
         poses,
@@ -92,7 +94,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         canonical,
         planes,
         keep,
-        SCREEN_ITERATIONS,
+        SCREEN_ITERATIONS[case],
         iterations,
         PRUNE_RATIO,
         scene_points,
