@@ -25,7 +25,7 @@ SEARCH = {
 #: adjusted further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`). Two poses
 #: leave slow, nearly flat valleys, so their screening runs longer.
 SCREEN_ITERATIONS = {"two_poses": 30, "extra_poses": 10}
-POLISH = {"two_poses": (6, 100), "extra_poses": (2, 100)}
+POLISH = {"two_poses": (6, 100), "extra_poses": (2, 70)}
 #: Fits within this factor of the best RMS count as equally good; among them the one with
 #: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle.most_plausible`).
 SIMILAR_FIT = 1.2
