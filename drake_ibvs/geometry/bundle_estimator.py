@@ -15,10 +15,16 @@ from drake_ibvs.geometry.screw import analyse_screw
 #: The search for the plane at infinity (:func:`plane_search.candidate_planes
 #: <drake_ibvs.geometry.plane_search.candidate_planes>`): a few planes polished by their
 #: pixel score, then further grid planes, best score first. Two poses leave near-ties at
-#: the paper's noise level, which need many diverse starts; extra poses pin the plane down,
-#: and fewer do.
+#: the paper's noise level, which need many diverse starts (eight shells of grid planes;
+#: four or twelve fail more often); extra poses pin the plane down, and fewer do.
 SEARCH = {
-    "two_poses": {"num_candidates": 3, "num_polished": 8, "iterations": 40, "num_unpolished": 80},
+    "two_poses": {
+        "num_candidates": 3,
+        "num_polished": 8,
+        "iterations": 40,
+        "num_unpolished": 80,
+        "radii": (0.1, 0.2, 0.3, 0.45, 0.6, 0.7, 0.8, 0.9),
+    },
     "extra_poses": {"num_candidates": 1, "num_polished": 2, "iterations": 5, "num_unpolished": 10},
 }
 #: Every start is adjusted briefly (iterations); (how many of the best, iterations) are then
