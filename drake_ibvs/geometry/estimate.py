@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.reconstruction import Reconstruction
-from drake_ibvs.geometry.screw import normalize_motion
+from drake_ibvs.geometry.screw import analyse_screw, normalize_motion
 
 
 @dataclass(frozen=True)
@@ -52,11 +53,26 @@ def fixed_plane_of_motions(motions: Sequence[np.ndarray]) -> np.ndarray | None:
     return vt[-1]
 
 
+def plane_from_extra_poses(H: np.ndarray, poses: np.ndarray) -> np.ndarray | None:
+    """pi_inf from the extra poses' DLT motions, only where the motion H alone does not fix it.
+
+    A pure rotation leaves a pencil of fixed planes, so the other motions must single pi_inf
+    out (their common fixed plane). Otherwise H's own screw gives it (eqs. 4-5): under noise
+    the least-squares fixed plane of several noisy DLTs is measured far worse (benchmarks/
+    README.md, "planner.py"). `poses` `(J, M, 4)`; None when H fixes the plane or J = 2.
+    """
+    if len(poses) <= 2:
+        return None
+    try:
+        if analyse_screw(H).plane_at_infinity is not None:
+            return None
+    except DrakeIbvsError:
+        pass  # no admissible eigen-structure: let the other motions decide
+    return fixed_plane_of_motions([H] + [estimate_motion_linear(poses[0], X) for X in poses[2:]])
+
+
 def estimate_linear(recon: Reconstruction) -> MotionEstimate:
-    """The normalised DLT (eq. 1); with extra poses, pi_inf as their common fixed plane."""
+    """The normalised DLT (eq. 1); see :func:`plane_from_extra_poses` for extra poses."""
     poses = recon.poses
     H = estimate_motion_linear(poses[0], poses[1])
-    plane = None
-    if len(poses) > 2:
-        plane = fixed_plane_of_motions([estimate_motion_linear(poses[0], X) for X in poses[1:]])
-    return MotionEstimate(H, poses[0], poses[1], recon.cameras, plane)
+    return MotionEstimate(H, poses[0], poses[1], recon.cameras, plane_from_extra_poses(H, poses))

@@ -27,11 +27,13 @@ det(H - I) = 0 are conjugation invariant, so this only fixes the scale of the co
 With M = 5 gripper points the DLT maps the triangulated points exactly, and since they are
 optimally triangulated every term of C1 is then already at its minimum: `reprojection`
 returns the linear H unchanged (it differs from `linear` only for M > 5). `full` moves H off
-that minimum towards the displacement conjugates. Extra poses are not in the paper: their
-motions enter only the plane at infinity, the common fixed plane of all motions, and are
-taken from the DLT as in `linear` (measured on 60 tasks with 6 extra poses at a = 1 and 3:
-~100 % failures whether they are refined too or not, as for `linear`; refining them took
-1.6x the time at a = 1).
+that minimum towards the displacement conjugates. Extra poses are not in the paper: they
+join the correspondences for F, and their DLT motions give the plane at infinity only where
+the goal motion does not fix it (a pure rotation;
+:func:`~drake_ibvs.geometry.estimate.plane_from_extra_poses`). Taking the common fixed plane
+of all motions always was measured far worse under noise (benchmarks/planner.py, 200 tasks
+with 6 extra poses, `full`: 156 px / 98 % failures at a = 0 and 135 px / 99 % at a = 1,
+against 5.4 px / 51 % and 19 px / 74 % now).
 
 Weights and budget, measured (``python benchmarks/paper_weights.py --tasks 300 --jobs 2``,
 benchmarks/results/paper_weights.json: 300 paper-like tasks of seed 1, held out from
@@ -79,7 +81,7 @@ import numpy as np
 from scipy.optimize import leastsq
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
-from drake_ibvs.geometry.estimate import MotionEstimate, fixed_plane_of_motions
+from drake_ibvs.geometry.estimate import MotionEstimate, plane_from_extra_poses
 from drake_ibvs.geometry.motion import estimate_motion_linear, normalising_similarity
 from drake_ibvs.geometry.reconstruction import Reconstruction
 
@@ -490,28 +492,18 @@ def refine_motion(
 def _estimate(
     recon: Reconstruction, w1: float, w2: float, with_c: bool, max_evaluations: int | None
 ) -> MotionEstimate:
-    """Refine the motion to the goal; with extra poses, pi_inf as the fixed plane of all motions.
-
-    Extra poses are not in the paper: their motions only enter the plane at infinity, and
-    are taken from the linear DLT as in ``linear`` (refining each of them the same way was
-    measured no more accurate and ~2x slower with 6 extra poses; module docstring).
-    """
+    """Refine the motion to the goal; extra poses as in ``linear`` (module docstring)."""
     poses, images = recon.poses, recon.images
     H = refine_motion(
         poses[0], poses[1], recon.cameras, images[0], images[1], w1, w2, with_c, max_evaluations
     )
-    plane = None
-    if len(poses) > 2:
-        extra = [estimate_motion_linear(poses[0], X) for X in poses[2:]]
-        plane = fixed_plane_of_motions([H, *extra])
-    return MotionEstimate(H, poses[0], poses[1], recon.cameras, plane)
+    return MotionEstimate(H, poses[0], poses[1], recon.cameras, plane_from_extra_poses(H, poses))
 
 
 def estimate_reprojection(recon: Reconstruction) -> MotionEstimate:
     """H minimising the symmetric pixel transfer error C1 (eq. 13), from the linear DLT.
 
-    With extra poses each pose's motion is refined the same way and the plane at infinity
-    is their common fixed plane (:func:`~drake_ibvs.geometry.estimate.fixed_plane_of_motions`).
+    Extra poses: :func:`~drake_ibvs.geometry.estimate.plane_from_extra_poses`.
     """
     return _estimate(recon, 0.0, 0.0, False, None)
 
@@ -526,8 +518,8 @@ def estimate_full(
 
     Started from the linear DLT scaled to det H = 1, tr H > 0 and c = (tr Hn - 2) / 2
     clipped to [-1, 1]. C2 and C3 are measured in the normalised frame (module docstring).
-    With extra poses each pose's motion is refined the same way and the plane at infinity
-    is their common fixed plane. `max_evaluations`: LM's budget (None: the module default).
+    Extra poses: :func:`~drake_ibvs.geometry.estimate.plane_from_extra_poses`.
+    `max_evaluations`: LM's budget (None: the module default).
     """
     return _estimate(recon, w1, w2, True, max_evaluations)
 
