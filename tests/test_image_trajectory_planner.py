@@ -250,3 +250,36 @@ def test_goal_validation(task) -> None:
         ImageTrajectoryPlanner(M, np.zeros(4 * M - 1), None, plan_time=1.0)
     with pytest.raises(DrakeIbvsError):
         ImageTrajectoryPlanner(M, np.full(4 * M, np.nan), None, plan_time=1.0)
+
+
+def test_views_beyond_max_extra_poses_serve_f_only(task) -> None:
+    """With max_extra_poses = 2 the two most distinct views are extra poses, the third F's."""
+    from drake_ibvs.systems.image_trajectory_planner import _most_distinct
+
+    plan_time = 0.8
+    planner = make_planner(task, plan_time=plan_time, max_extra_poses=2)
+    context = feed_exploration(planner, task, plan_time)
+    views = list(task.extra_poses)
+    keep = _most_distinct(task.initial, views, 2)
+    rest = [views[i] for i in range(len(views)) if i not in keep]
+    expected = plan_trajectory(
+        task.initial,
+        task.goal,
+        np.concatenate([task.calibration, *rest], axis=1),
+        extra_poses=[views[i] for i in keep],
+        method="linear",
+    )
+    np.testing.assert_allclose(planner.get_plan(context).views, expected.views, atol=1e-9)
+    np.testing.assert_allclose(planner.get_plan(context).views, task.true_views(), atol=1e-6)
+
+
+def test_most_distinct_views_are_chosen_farthest_first() -> None:
+    from drake_ibvs.systems.image_trajectory_planner import _most_distinct
+
+    initial = np.zeros((2, M, 2))
+    views = [initial + offset for offset in (1.0, 10.0, 10.5, 5.0, -9.0)]
+    # 10.5 is farthest from s_0; then -9 (9 from s_0, its nearest); then 5 (5 from s_0)
+    assert _most_distinct(initial, views, 3) == [2, 3, 4]
+    assert _most_distinct(initial, views, None) == [0, 1, 2, 3, 4]
+    with pytest.raises(DrakeIbvsError, match="max_extra_poses"):
+        ImageTrajectoryPlanner(M, np.zeros(4 * M), None, plan_time=1.0, max_extra_poses=0)

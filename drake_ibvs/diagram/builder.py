@@ -462,6 +462,7 @@ def build_diagram(
             method=planner_cfg.method or None,
             use_exploration_views=True,
             exploration_views_as=planner_cfg.exploration_views_as,
+            max_extra_poses=planner_cfg.max_extra_poses or None,
             peak_feature_speed=planner_cfg.peak_feature_speed,
             min_duration=planner_cfg.min_duration,
             duration=planner_cfg.duration if planner_cfg.duration > 0 else None,

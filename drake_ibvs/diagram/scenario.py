@@ -16,7 +16,8 @@ stating here:
 * **Calibration correspondences for F** (``planner.exploration_views_as``): the planner records
   the stereo views taken during the exploratory joint motions (2 N views of the M LEDs) and
   uses them, with the initial and the goal image, as point correspondences for the fundamental
-  matrix (and, as ``extra_poses``, to fix the plane at infinity). No other scene points are
+  matrix (and, as ``extra_poses``, the ``planner.max_extra_poses`` most distinct of them to fix
+  the plane at infinity). No other scene points are
   used: with N = 6 joints and M = 5 LEDs that is up to (12 + 2) x 5 = 70 correspondences (the
   paper used 31 gripper points).
 
@@ -179,6 +180,8 @@ class PlannerConfig:
         knot_index: the LED that moves on the straight line.
         exploration_views_as: "extra_poses" (for F and the plane at infinity) or
             "calibration" (for F only).
+        max_extra_poses: with "extra_poses", how many of the most distinct views also fix the
+            plane at infinity (the others serve F only); 0 = all of them.
         peak_feature_speed: v_peak (px/s) of the trajectory-duration rule.
         min_duration: minimum trajectory duration (s).
         duration: a fixed trajectory duration (s); 0 = use the rule.
@@ -189,6 +192,7 @@ class PlannerConfig:
     method: str = ""
     knot_index: int = 0
     exploration_views_as: str = "extra_poses"
+    max_extra_poses: int = 6
     peak_feature_speed: float = 40.0
     min_duration: float = 5.0
     duration: float = 0.0
@@ -267,6 +271,11 @@ class Scenario:
             ("planner.reference", self.planner.reference, _REFERENCES),
             ("planner.exploration_views_as", self.planner.exploration_views_as, _EXPLORATION_USES),
         )
+        if self.planner.max_extra_poses < 0:
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: planner.max_extra_poses must be >= 0 (0 = all), got "
+                f"{self.planner.max_extra_poses}."
+            )
         for key, value, allowed in choices:
             if value not in allowed:
                 raise DrakeIbvsError(

@@ -28,7 +28,9 @@ abstract state (an immutable :class:`PlannerMemory`):
    :class:`ImageTrajectory` with t0 = that sample time is stored. The views are passed as
    ``extra_poses`` (``exploration_views_as="extra_poses"``): the planner then uses them both to
    fix the plane at infinity and, together with the initial and goal points and the given
-   ``calibration``, as correspondences for F. ``"calibration"`` passes them for F only
+   ``calibration``, as correspondences for F; beyond ``max_extra_poses`` (the most distinct
+   views by greedy farthest-point selection) they serve F only. ``"calibration"`` passes
+   them all for F only
    (concatenated after the given calibration). If s_0 is still unknown one period after
    ``plan_time`` (the gripper was never seen whole), or planning fails, a
    :class:`DrakeIbvsError` stops the simulation with the reason.
@@ -58,6 +60,28 @@ __all__ = ["ImageTrajectoryPlanner", "PlannerMemory"]
 
 _REFERENCES = ("planned", "direct")
 _EXPLORATION_USES = ("extra_poses", "calibration")
+#: Extra poses beyond the six most distinct exploration views cost planning time and, in the
+#: paper's scenarios, accuracy (benchmarks/README.md, "simulation.py"); the rest serve F.
+DEFAULT_MAX_EXTRA_POSES = 6
+
+
+def _most_distinct(initial: np.ndarray, views: list[np.ndarray], count: int | None) -> list[int]:
+    """Indices of `count` of the `(2, M, 2)` views, each farthest from s_0 and those chosen.
+
+    Greedy farthest-point selection in pixels: the views that differ most from the initial
+    image and from each other pin the plane at infinity down best.
+    """
+    if count is None or count >= len(views):
+        return list(range(len(views)))
+    flat = np.array([view.reshape(-1) for view in views])
+    nearest = np.linalg.norm(flat - np.asarray(initial).reshape(-1), axis=1)
+    chosen: list[int] = []
+    for _ in range(count):
+        index = int(np.argmax(nearest))
+        chosen.append(index)
+        nearest = np.minimum(nearest, np.linalg.norm(flat - flat[index], axis=1))
+        nearest[chosen] = -np.inf
+    return sorted(chosen)
 # Relative tolerance (of the period) on "t >= plan_time": periodic event times k T are computed
 # in floating point and may land a few ulps on either side of plan_time.
 _TIME_TOLERANCE = 1e-6
@@ -105,6 +129,8 @@ class ImageTrajectoryPlanner(LeafSystem):
             planner.
         exploration_views_as: "extra_poses" (default; also used for F by the planner) or
             "calibration" (for F only).
+        max_extra_poses: with "extra_poses", at most this many views (the most distinct
+            ones) are extra poses; the others serve F only. None: all of them.
         min_view_separation_px: exploration views within this of s_0 or of a kept view are
             dropped (pixels, >= 0; the default drops only exact repeats).
         peak_feature_speed: v_peak (px/s) of the duration rule
@@ -127,6 +153,7 @@ class ImageTrajectoryPlanner(LeafSystem):
         method: str | None = None,
         use_exploration_views: bool = True,
         exploration_views_as: str = "extra_poses",
+        max_extra_poses: int | None = DEFAULT_MAX_EXTRA_POSES,
         min_view_separation_px: float = 0.5,
         peak_feature_speed: float = DEFAULT_PEAK_FEATURE_SPEED,
         min_duration: float = DEFAULT_MIN_DURATION,
@@ -189,6 +216,9 @@ class ImageTrajectoryPlanner(LeafSystem):
         self._method = method
         self._use_exploration = bool(use_exploration_views)
         self._exploration_as = exploration_views_as
+        if max_extra_poses is not None and int(max_extra_poses) < 1:
+            raise DrakeIbvsError(f"max_extra_poses must be >= 1 or None, got {max_extra_poses!r}.")
+        self._max_extra_poses = None if max_extra_poses is None else int(max_extra_poses)
         self._min_separation = float(min_view_separation_px)
         self._peak_speed = float(peak_feature_speed)
         self._min_duration = float(min_duration)
@@ -287,7 +317,12 @@ class ImageTrajectoryPlanner(LeafSystem):
         extra: list[np.ndarray] = []
         calibration = self._calibration
         if stereo and self._exploration_as == "extra_poses":
-            extra = stereo
+            keep = _most_distinct(initial, stereo, self._max_extra_poses)
+            extra = [stereo[i] for i in keep]
+            rest = [view for i, view in enumerate(stereo) if i not in keep]
+            if rest:  # for F only
+                parts = ([] if calibration is None else [calibration]) + rest
+                calibration = np.concatenate(parts, axis=1)
         elif stereo:
             parts = ([] if calibration is None else [calibration]) + stereo
             calibration = np.concatenate(parts, axis=1)

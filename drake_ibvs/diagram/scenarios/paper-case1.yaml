@@ -61,6 +61,7 @@ planner:
   method: ""            # "" = the planner's default estimator ("bundle"); or "linear"
   knot_index: 0
   exploration_views_as: extra_poses
+  max_extra_poses: 6     # the most distinct exploration views fix pi_inf; the others serve F
   peak_feature_speed: 40.0
   min_duration: 5.0
   duration: 0.0         # 0 = from the image path length and peak_feature_speed
