@@ -159,14 +159,6 @@ def best_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return best
 
 
-def _fmt(x: float | None, digits: int = 3) -> str:
-    if x is None:
-        return "-"
-    if x != 0 and (abs(x) < 1e-3 or abs(x) >= 1e4):
-        return f"{x:.1e}"
-    return f"{x:.{digits}g}"
-
-
 def format_table(rows: list[dict[str, Any]], best: list[dict[str, Any]]) -> str:
     """Plain-text table, one line per configuration; the best per budget marked with '*'."""
     head = ("", "w1", "w2", "nfev", "fail%", "exc", "err med", "err p95", "eig med", "eig p95")
@@ -177,17 +169,17 @@ def format_table(rows: list[dict[str, Any]], best: list[dict[str, Any]]) -> str:
         lines.append(
             (
                 "*" if any(r is b for b in best) else "",
-                label if r["w1"] is None else _fmt(r["w1"]),
-                "" if r["w2"] is None else _fmt(r["w2"]),
+                label if r["w1"] is None else planner_bench.format_number(r["w1"]),
+                "" if r["w2"] is None else planner_bench.format_number(r["w2"]),
                 "" if r["budget"] is None else str(r["budget"]),
                 f"{100 * r['failure_rate']:.1f}",
                 str(r["exceptions"]),
-                _fmt(r["error_px_median"]),
-                _fmt(r["error_px_p95"]),
-                _fmt(r["eig_dev_median"]),
-                _fmt(r["eig_dev_p95"]),
-                _fmt(r["angle_error_deg_median"]),
-                _fmt(r["latency_ms_median"]),
+                planner_bench.format_number(r["error_px_median"]),
+                planner_bench.format_number(r["error_px_p95"]),
+                planner_bench.format_number(r["eig_dev_median"]),
+                planner_bench.format_number(r["eig_dev_p95"]),
+                planner_bench.format_number(r["angle_error_deg_median"]),
+                planner_bench.format_number(r["latency_ms_median"]),
             )
         )
     widths = [max(len(h), *(len(line[i]) for line in lines)) for i, h in enumerate(head)]

@@ -298,7 +298,8 @@ def evaluate_targets(rows: list[dict[str, Any]], methods: Sequence[str]) -> list
     return out
 
 
-def _fmt(x: float | None, digits: int = 3) -> str:
+def format_number(x: float | None, digits: int = 3) -> str:
+    """`digits` significant digits; exponent form for very small or large values; '-' for None."""
     if x is None:
         return "-"
     if x != 0 and (abs(x) < 1e-3 or abs(x) >= 1e4):
@@ -331,13 +332,13 @@ def format_table(rows: list[dict[str, Any]], targets: list[dict[str, Any]]) -> s
                 r["method"],
                 str(r["tasks"]),
                 f"{100 * r['failure_rate']:.1f}",
-                _fmt(r["error_px"]["mean"]),
-                _fmt(r["error_px"]["median"]),
-                _fmt(r["error_px"]["p95"]),
-                _fmt(r["angle_error_deg"]["median"]),
-                _fmt(r["angle_error_deg"]["p95"]),
-                _fmt(r["eig_dev"]["median"]),
-                _fmt(r["latency_ms"]["median"]),
+                format_number(r["error_px"]["mean"]),
+                format_number(r["error_px"]["median"]),
+                format_number(r["error_px"]["p95"]),
+                format_number(r["angle_error_deg"]["median"]),
+                format_number(r["angle_error_deg"]["p95"]),
+                format_number(r["eig_dev"]["median"]),
+                format_number(r["latency_ms"]["median"]),
             )
         )
     widths = [
