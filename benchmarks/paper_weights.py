@@ -78,38 +78,21 @@ def run_task(job: dict[str, Any]) -> list[dict[str, Any]]:
     records = []
     for name, info in configs:
         record: dict[str, Any] = {"task": index, **info}
-        start = time.perf_counter()
-        try:
-            result = plan_trajectory(**arguments, method=name)
-        except Exception as error:  # noqa: BLE001 - every exception is a failure
-            record["latency_ms"] = 1e3 * (time.perf_counter() - start)
-            record.update(failed=True, reason=f"{type(error).__name__}: {error}"[:200])
-            records.append(record)
-            continue
-        record["latency_ms"] = 1e3 * (time.perf_counter() - start)
-        error_px = planner_bench.synthesis_error(np.asarray(result.views), truth)
-        deviation, det_negative = planner_bench.eigenvalue_deviation(
-            result.H, task.true_rotation_angle
-        )
         record.update(
-            error_px=error_px,
-            eig_dev=deviation,
-            det_negative=det_negative,
-            angle_error_deg=float(np.rad2deg(abs(result.rotation_angle - task.angle))),
-            failed=bool(not np.isfinite(error_px) or error_px > job["fail_px"]),
+            planner_bench.measure_plan(
+                plan_trajectory, arguments, name, truth, task, job["fail_px"]
+            )
         )
         records.append(record)
     return records
 
 
 def _median(values: Sequence[float]) -> float | None:
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    return float(np.median(v)) if v.size else None
+    return planner_bench.stats(values)["median"]
 
 
 def _p95(values: Sequence[float]) -> float | None:
-    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
-    return float(np.percentile(v, 95)) if v.size else None
+    return planner_bench.stats(values)["p95"]
 
 
 def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:

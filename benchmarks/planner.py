@@ -122,6 +122,52 @@ def measure_task(task: PlanningTask, seed: int, index: int, label: str) -> Measu
     return task.measure(a, rng, rounding)
 
 
+def measure_plan(
+    plan: Callable[..., Any],
+    arguments: dict[str, Any],
+    method: str,
+    truth: np.ndarray,
+    task: PlanningTask,
+    fail_px: float,
+) -> dict[str, Any]:
+    """One timed ``plan(**arguments, method=method)`` and its metrics against ``truth``.
+
+    Returns the record fields: ``latency_ms``, ``failed`` (an exception or an error above
+    ``fail_px``) and its ``reason``, and for a plan ``error_px``, ``end_error_px``,
+    ``angle_error_deg``, ``eig_dev``, ``det_negative`` and ``warnings``.
+    """
+    t0 = time.perf_counter()
+    try:
+        result = plan(**arguments, method=method)
+    except Exception as exc:  # noqa: BLE001 - every exception is a failure
+        return {
+            "latency_ms": 1e3 * (time.perf_counter() - t0),
+            "failed": True,
+            "reason": f"{type(exc).__name__}: {exc}"[:300],
+        }
+    rec: dict[str, Any] = {"latency_ms": 1e3 * (time.perf_counter() - t0)}
+    err = synthesis_error(np.asarray(result.views), truth)
+    dev, det_neg = eigenvalue_deviation(result.H, task.true_rotation_angle)
+    rec.update(
+        error_px=err,
+        end_error_px=float(
+            max(
+                np.linalg.norm(result.views[0] - truth[0], axis=-1).max(),
+                np.linalg.norm(result.views[-1] - truth[-1], axis=-1).max(),
+            )
+        ),
+        angle_error_deg=float(np.rad2deg(abs(result.rotation_angle - task.true_rotation_angle))),
+        eig_dev=dev,
+        det_negative=det_neg,
+        warnings=len(result.warnings),
+    )
+    if not np.isfinite(err) or err > fail_px:
+        rec.update(failed=True, reason=f"error {err:.3g} px > {fail_px} px")
+    else:
+        rec["failed"] = False
+    return rec
+
+
 def run_task(job: dict[str, Any]) -> list[dict[str, Any]]:
     """All (noise, extra poses, method) runs of one task; a list of flat records."""
     plan = _load_planner(job["planner"])
@@ -143,36 +189,7 @@ def run_task(job: dict[str, Any]) -> list[dict[str, Any]]:
                     "extra_poses": k,
                     "method": method,
                 }
-                t0 = time.perf_counter()
-                try:
-                    result = plan(**args, method=method)
-                except Exception as exc:  # noqa: BLE001 - every exception is a failure
-                    rec["latency_ms"] = 1e3 * (time.perf_counter() - t0)
-                    rec.update(failed=True, reason=f"{type(exc).__name__}: {exc}"[:300])
-                    records.append(rec)
-                    continue
-                rec["latency_ms"] = 1e3 * (time.perf_counter() - t0)
-                err = synthesis_error(np.asarray(result.views), truth)
-                dev, det_neg = eigenvalue_deviation(result.H, task.true_rotation_angle)
-                rec.update(
-                    error_px=err,
-                    end_error_px=float(
-                        max(
-                            np.linalg.norm(result.views[0] - truth[0], axis=-1).max(),
-                            np.linalg.norm(result.views[-1] - truth[-1], axis=-1).max(),
-                        )
-                    ),
-                    angle_error_deg=float(
-                        np.rad2deg(abs(result.rotation_angle - task.true_rotation_angle))
-                    ),
-                    eig_dev=dev,
-                    det_negative=det_neg,
-                    warnings=len(result.warnings),
-                )
-                if not np.isfinite(err) or err > job["fail_px"]:
-                    rec.update(failed=True, reason=f"error {err:.3g} px > {job['fail_px']} px")
-                else:
-                    rec["failed"] = False
+                rec.update(measure_plan(plan, args, method, truth, task, job["fail_px"]))
                 records.append(rec)
     return records
 
@@ -180,7 +197,8 @@ def run_task(job: dict[str, Any]) -> list[dict[str, Any]]:
 # --------------------------------------------------------------------------- summary
 
 
-def _stats(values: Sequence[float]) -> dict[str, float | None]:
+def stats(values: Sequence[float]) -> dict[str, float | None]:
+    """mean, median, p95 and max of the finite values (None for each when there are none)."""
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
     if v.size == 0:
         return {"mean": None, "median": None, "p95": None, "max": None}
@@ -215,12 +233,12 @@ def summarise(records: list[dict[str, Any]], args: argparse.Namespace) -> list[d
                         "exceptions": sum("error_px" not in r for r in group),
                         "failures": sum(r["failed"] for r in group),
                         "failure_rate": sum(r["failed"] for r in group) / len(group),
-                        "error_px": _stats([r["error_px"] for r in ok]),
-                        "end_error_px": _stats([r["end_error_px"] for r in ok]),
-                        "angle_error_deg": _stats([r["angle_error_deg"] for r in ok]),
-                        "eig_dev": _stats([r["eig_dev"] for r in ok]),
+                        "error_px": stats([r["error_px"] for r in ok]),
+                        "end_error_px": stats([r["end_error_px"] for r in ok]),
+                        "angle_error_deg": stats([r["angle_error_deg"] for r in ok]),
+                        "eig_dev": stats([r["eig_dev"] for r in ok]),
                         "det_negative": sum(r["det_negative"] for r in ok),
-                        "latency_ms": _stats([r["latency_ms"] for r in group]),
+                        "latency_ms": stats([r["latency_ms"] for r in group]),
                     }
                 )
     return rows
