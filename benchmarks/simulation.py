@@ -7,10 +7,11 @@ Usage::
     python benchmarks/simulation.py --seeds 0 1 2 3 4 --jobs 2 --output /tmp/sim.json
 
 (a) Acceptance matrix: paper-case1 and paper-case2 x {planned + broyden, planned + the
-scenario's Jacobian (rls), direct + true} x features {projected, rendered}, each run to
-convergence, field-of-view exit or the scenario's duration with ``simulate``; the summary keys,
-the stop reason and, for planned runs, the planner's latency and the error of its views against
-the ground truth (DESIGN.md §2, from the model: analysis only).
+scenario's Jacobian (rls), direct + each ground-truth J (true, true-desired, true-mean)} x
+features {projected, rendered}, each run to convergence, field-of-view exit or the scenario's
+duration with ``simulate``; the summary keys, the stop reason and, for planned runs, the
+planner's latency and the error of its views against the ground truth (DESIGN.md §2, from
+the model: analysis only).
 (b) Speed: paper-case1, projected and rendered features: the real-time factor end to end (the
 acceptance run, planning included) and in steady state (simulated time per CPU second over
 windows after the plan), against the bare plant (the same MultibodyPlant + SceneGraph + work
@@ -49,6 +50,8 @@ FEATURES = ("projected", "rendered")
 JOINT_ERROR_TARGET = 0.02
 TARGET_RTF = {"projected": 50.0, "rendered": 5.0}
 TARGET_RATIO = 2.0
+# The direct baseline with the ground-truth J at the current q, at the goal, and their mean.
+DIRECT_JACOBIANS = ("true", "true-desired", "true-mean")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -59,7 +62,7 @@ def _configs(scenario_jacobian: str) -> list[tuple[str, str]]:
     out = [("planned", "broyden")]
     if scenario_jacobian not in ("broyden", "true"):
         out.append(("planned", scenario_jacobian))
-    out.append(("direct", "true"))
+    out.extend(("direct", jacobian) for jacobian in DIRECT_JACOBIANS)
     return out
 
 
@@ -207,16 +210,17 @@ def _targets(rows: list[dict]) -> list[dict]:
                 pick(sel, "paper-case2", "planned", jac),
                 lambda s: s["converged"],
             )
-        add(
-            f"{features}: paper-case1 direct+true: fov_exit",
-            pick(sel, "paper-case1", "direct"),
-            lambda s: s["fov_exit"],
-        )
-        add(
-            f"{features}: paper-case2 direct: not converged",
-            pick(sel, "paper-case2", "direct"),
-            lambda s: not s["converged"],
-        )
+        for jac in DIRECT_JACOBIANS:
+            add(
+                f"{features}: paper-case1 direct+{jac}: fov_exit",
+                pick(sel, "paper-case1", "direct", jac),
+                lambda s: s["fov_exit"],
+            )
+            add(
+                f"{features}: paper-case2 direct+{jac}: not converged",
+                pick(sel, "paper-case2", "direct", jac),
+                lambda s: not s["converged"],
+            )
     errors = [r for r in rows if "summary" not in r]
     if errors:
         out.append(
@@ -400,7 +404,7 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
 
 def print_table(result: dict) -> None:
     header = (
-        f"{'scenario':12} {'features':9} {'reference':9} {'J':8} {'seed':>4} {'conv':>4} "
+        f"{'scenario':12} {'features':9} {'reference':9} {'J':12} {'seed':>4} {'conv':>4} "
         f"{'fov':>4} {'img px':>7} {'q rad':>7} {'dev mm':>7} {'sim s':>6} {'wall s':>7} "
         f"{'stop':9} {'plan px':>8} {'plan s':>7}"
     )
@@ -411,12 +415,12 @@ def print_table(result: dict) -> None:
         p = r.get("planner", {})
         if s is None:
             print(
-                f"{r['scenario']:12} {r['features']:9} {r['reference']:9} {r['jacobian']:8} "
+                f"{r['scenario']:12} {r['features']:9} {r['reference']:9} {r['jacobian']:12} "
                 f"{r['seed']:>4} ERROR {r['error'][:90]}"
             )
             continue
         print(
-            f"{r['scenario']:12} {r['features']:9} {r['reference']:9} {r['jacobian']:8} "
+            f"{r['scenario']:12} {r['features']:9} {r['reference']:9} {r['jacobian']:12} "
             f"{r['seed']:>4} {_fmt(s['converged']):>4} {_fmt(s['fov_exit']):>4} "
             f"{_fmt(s['final_image_error_px'], '.2f'):>7} "
             f"{_fmt(s['final_joint_error_rad'], '.3f'):>7} "

@@ -122,6 +122,18 @@ def test_true_jacobian_baseline_and_direct_reference_converge_quickly(case1):
     assert summary.details["jacobian"] == "true"
 
 
+@pytest.mark.parametrize("jacobian, at", [("true-desired", "desired"), ("true-mean", "mean")])
+def test_true_jacobian_policies_are_switches_of_the_diagram(case1, jacobian, at):
+    diagram, handles = build_diagram(case1, features="projected", jacobian=jacobian)
+    assert handles.jacobian.at == at
+    context = diagram.CreateDefaultContext()  # the arm at initial_q
+    J = np.asarray(diagram.GetOutputPort("jacobian").Eval(context)).reshape(-1, 6)
+    J_goal = handles.jacobian.jacobian_at(np.asarray(case1.goal_q))
+    J_now = handles.jacobian.jacobian_at(np.asarray(case1.initial_q))
+    expected = J_goal if at == "desired" else 0.5 * (J_now + J_goal)
+    np.testing.assert_allclose(J, expected, rtol=1e-12, atol=1e-9)
+
+
 def test_feature_leaving_the_image_stops_the_run(case1, tmp_path):
     # Tilt the left camera so the LEDs start 4 px from the top border: the exploration moves
     # push them out.

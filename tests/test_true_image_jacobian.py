@@ -14,7 +14,8 @@ CASE1_GOAL = np.array([-0.3770, 0.0628, 0.4398, 0.7540, 0.8168, -0.5027])
 
 
 @pytest.fixture(scope="module")
-def system():
+def parts():
+    """(plant, robot, cameras) of the default rig."""
     plant = MultibodyPlant(0.0)
     robot = R.add_robot(plant)
     plant.Finalize()
@@ -22,6 +23,12 @@ def system():
         PinholeCamera.from_pose(c.width, c.height, c.focal_length_px, c.xyz, c.rpy)
         for c in R.DEFAULT_CAMERAS
     ]
+    return plant, robot, cams
+
+
+@pytest.fixture(scope="module")
+def system(parts):
+    plant, robot, cams = parts
     return TrueImageJacobian(plant, robot.arm, robot.led_frames, *cams), cams
 
 
@@ -79,3 +86,33 @@ def test_rejects_unfinalized_plant():
     cam = PinholeCamera.from_pose(300, 300, 700.0, (0, 0, 0), (0, 0, 0))
     with pytest.raises(DrakeIbvsError, match="finalized"):
         TrueImageJacobian(plant, robot.arm, robot.led_frames, cam, cam)
+
+
+def _evaluate(system, q):
+    ctx = system.CreateDefaultContext()
+    system.GetInputPort("joint_positions").FixValue(ctx, q)
+    return np.asarray(system.GetOutputPort("jacobian").Eval(ctx)).reshape(20, 6)
+
+
+def test_desired_and_mean_policies_take_j_at_the_goal(parts, system):
+    plant, robot, cams = parts
+    current, _ = system
+    arm, frames = robot.arm, robot.led_frames
+    desired = TrueImageJacobian(plant, arm, frames, *cams, at="desired", goal_q=CASE1_GOAL)
+    mean = TrueImageJacobian(plant, arm, frames, *cams, at="mean", goal_q=CASE1_GOAL)
+    J_now, J_goal = current.jacobian_at(CASE1_INITIAL), current.jacobian_at(CASE1_GOAL)
+    assert np.abs(J_now - J_goal).max() > 10.0  # px/rad: the policies differ on this task
+    # Constant: the same J_goal wherever the arm is.
+    np.testing.assert_array_equal(_evaluate(desired, CASE1_INITIAL), J_goal)
+    np.testing.assert_array_equal(_evaluate(desired, CASE1_INITIAL + 0.3), J_goal)
+    np.testing.assert_allclose(_evaluate(mean, CASE1_INITIAL), 0.5 * (J_now + J_goal))
+    np.testing.assert_allclose(_evaluate(current, CASE1_INITIAL), J_now)
+
+
+def test_rejects_unknown_policy_or_missing_goal(parts):
+    plant, robot, cams = parts
+    arm, frames = robot.arm, robot.led_frames
+    with pytest.raises(DrakeIbvsError, match="at must be one of"):
+        TrueImageJacobian(plant, arm, frames, *cams, at="initial", goal_q=CASE1_GOAL)
+    with pytest.raises(DrakeIbvsError, match="give goal_q"):
+        TrueImageJacobian(plant, arm, frames, *cams, at="desired")

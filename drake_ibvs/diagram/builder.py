@@ -84,7 +84,7 @@ from pydrake.systems.sensors import RgbdSensor
 
 from drake_ibvs.control.exploration import ExplorationSchedule
 from drake_ibvs.diagram.robot import DEFAULT_CAMERAS, LED_COLORS, RobotModel, add_robot
-from drake_ibvs.diagram.scenario import Scenario
+from drake_ibvs.diagram.scenario import TRUE_JACOBIANS, Scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
@@ -357,7 +357,8 @@ def build_diagram(
         scenario: the task (``load_scenario``).
         features: "projected" | "rendered" (None: the scenario's).
         reference: "planned" | "direct" (None: the scenario's).
-        jacobian: "broyden" | "rls" | "true" (None: the scenario's).
+        jacobian: "broyden" | "rls" | "true" | "true-desired" | "true-mean" (None: the
+            scenario's).
         seed: the noise seed (None: the scenario's).
         noise_px: bound a of the uniform pixel noise (None: the scenario's; projected only).
         ignore_image_bounds: measure points outside the image (the paper's simulation
@@ -472,9 +473,17 @@ def build_diagram(
     builder.Connect(s_port, planner.GetInputPort("features"))
 
     # The image Jacobian.
-    if scenario.jacobian == "true":
+    if scenario.jacobian in TRUE_JACOBIANS:
         jacobian_system: LeafSystem = builder.AddNamedSystem(
-            "true_jacobian", TrueImageJacobian(plant, robot.arm, robot.led_frames, *cameras)
+            "true_jacobian",
+            TrueImageJacobian(
+                plant,
+                robot.arm,
+                robot.led_frames,
+                *cameras,
+                at=TRUE_JACOBIANS[scenario.jacobian],
+                goal_q=np.asarray(scenario.goal_q, dtype=float),
+            ),
         )
         builder.Connect(q_port, jacobian_system.GetInputPort("joint_positions"))
     else:

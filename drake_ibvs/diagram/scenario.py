@@ -51,7 +51,9 @@ __all__ = [
 ]
 
 _FEATURE_SOURCES = ("projected", "rendered")
-_JACOBIANS = ("broyden", "rls", "true")
+#: The ground-truth Jacobian baselines and where each takes J (``TrueImageJacobian``'s ``at``).
+TRUE_JACOBIANS = {"true": "current", "true-desired": "desired", "true-mean": "mean"}
+_JACOBIANS = ("broyden", "rls", *TRUE_JACOBIANS)
 _REFERENCES = ("planned", "direct")
 _EXPLORATION_USES = ("extra_poses", "calibration")
 
@@ -233,8 +235,9 @@ class Scenario:
         camera_period: the camera / controller sample period (s; the paper: 0.1).
         cameras: left and right camera; empty = ``drake_ibvs.diagram.robot.DEFAULT_CAMERAS``.
         jacobian: "rls" (least squares with forgetting factor, the paper's choice), "broyden"
-            (on-line estimates from the exploration on) or "true" (the ground-truth baseline,
-            ``TrueImageJacobian``).
+            (on-line estimates from the exploration on) or a ground-truth baseline
+            (``TrueImageJacobian``): "true" (J at the current q), "true-desired" (J at goal_q,
+            constant: conventional IBVS) or "true-mean" (their mean).
     """
 
     name: str = ""

@@ -12,6 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from drake_ibvs.diagram.scenario import TRUE_JACOBIANS
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 __all__ = ["add_arguments", "run"]
@@ -33,10 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--jacobian",
-        choices=("broyden", "rls", "true"),
+        choices=("broyden", "rls", *TRUE_JACOBIANS),
         default=None,
-        help="on-line estimate (broyden, rls) or the ground-truth baseline (true) "
-        "(default: the scenario's)",
+        help="on-line estimate (broyden, rls) or a ground-truth baseline: J at the current q "
+        "(true), at the goal, constant (true-desired: conventional IBVS), or their mean "
+        "(true-mean) (default: the scenario's)",
     )
     parser.add_argument(
         "--features",

@@ -1,11 +1,20 @@
 """TrueImageJacobian: the exact image Jacobian from the model — a labelled GROUND-TRUTH baseline.
 
 **This is the only place where ground truth enters the servo loop**, and only when the scenario
-asks for it (``jacobian: true``, ``--jacobian true``): the "true Jacobian" baseline of the
-paper's Fig. 7a (plain IBVS with the exact J still drives the gripper out of the image). It
-reads the true cameras, the LED positions on the gripper and the arm's kinematics. The paper's
-method never uses it: its J comes from :class:`~drake_ibvs.systems.broyden_jacobian_estimator.
-BroydenJacobianEstimator` (pixels and joint readings only, DESIGN.md §1).
+asks for it (``jacobian: true`` and its variants, ``--jacobian true``): the "true Jacobian"
+baseline of the paper's Fig. 7a (plain IBVS with the exact J still drives the gripper out of
+the image). It reads the true cameras, the LED positions on the gripper and the arm's
+kinematics. The paper's method never uses it: its J comes from
+:class:`~drake_ibvs.systems.broyden_jacobian_estimator.BroydenJacobianEstimator` (pixels and
+joint readings only, DESIGN.md §1).
+
+Where J is taken (``at``, the interaction-matrix policy of ViSP's ``vpServo``):
+
+* ``"current"``: J(q) at every sample (``jacobian: true``);
+* ``"desired"``: J(q_goal), constant for the whole run (``jacobian: true-desired``) — the
+  conventional IBVS the paper describes in §II-C ("often considered as a constant matrix
+  during the entire servoing task"; Espiau, Chaumette & Rives 1992);
+* ``"mean"``: (J(q) + J(q_goal)) / 2 (``jacobian: true-mean``; Malis 2004).
 
 Ports (M LEDs, N = 6 joints):
 
@@ -37,7 +46,9 @@ from pydrake.systems.framework import BasicVector, Context, LeafSystem
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import PinholeCamera
 
-__all__ = ["TrueImageJacobian", "pinhole_projection_jacobian"]
+__all__ = ["JACOBIAN_POLICIES", "TrueImageJacobian", "pinhole_projection_jacobian"]
+
+JACOBIAN_POLICIES = ("current", "desired", "mean")
 
 
 def pinhole_projection_jacobian(
@@ -83,6 +94,8 @@ class TrueImageJacobian(LeafSystem):
         arm: the arm's model instance; ``joint_positions`` are its N positions.
         led_frames: M frames at the LED centres (``RobotModel.led_frames``).
         left, right: the true cameras.
+        at: "current", "desired" or "mean" (module docstring).
+        goal_q: q_goal (N,), needed by "desired" and "mean".
     """
 
     def __init__(
@@ -92,8 +105,16 @@ class TrueImageJacobian(LeafSystem):
         led_frames: Sequence[Frame],
         left: PinholeCamera,
         right: PinholeCamera,
+        at: str = "current",
+        goal_q: np.ndarray | None = None,
     ) -> None:
         super().__init__()
+        if at not in JACOBIAN_POLICIES:
+            raise DrakeIbvsError(
+                f"at must be one of {JACOBIAN_POLICIES} (where J is taken), got {at!r}."
+            )
+        if at != "current" and goal_q is None:
+            raise DrakeIbvsError(f"at={at!r} takes J at the goal: give goal_q.")
         if not plant.is_finalized():
             raise DrakeIbvsError("TrueImageJacobian needs a finalized MultibodyPlant.")
         if len(led_frames) == 0:
@@ -122,6 +143,8 @@ class TrueImageJacobian(LeafSystem):
         self._num_points = len(led_frames)
         n_out = 4 * self._num_points * self._num_joints
         self._q_port = self.DeclareVectorInputPort("joint_positions", self._num_joints)
+        self._at = at
+        self._goal_jacobian = None if at == "current" else self.jacobian_at(goal_q)
         self.DeclareVectorOutputPort("jacobian", n_out, self._calc_jacobian)
 
     @property
@@ -145,5 +168,16 @@ class TrueImageJacobian(LeafSystem):
         p_W = (X_WB.rotation().matrix() @ self._p_BL).T + X_WB.translation()
         return np.vstack([pinhole_projection_jacobian(cam, p_W, Jv) for cam in self._cameras])
 
+    @property
+    def at(self) -> str:
+        """Where J is taken: "current", "desired" or "mean"."""
+        return self._at
+
     def _calc_jacobian(self, context: Context, output: BasicVector) -> None:
-        output.SetFromVector(self.jacobian_at(self._q_port.Eval(context)).ravel())
+        if self._at == "desired":
+            J = self._goal_jacobian
+        else:
+            J = self.jacobian_at(self._q_port.Eval(context))
+            if self._at == "mean":
+                J = 0.5 * (J + self._goal_jacobian)
+        output.SetFromVector(J.ravel())
