@@ -29,9 +29,12 @@ nothing of it reaches the planner, the estimator or the controller.
 (c) Plain IBVS (the "direct" baseline) with the exact Jacobian, on a kinematic model of the
     loop (the controller's law, gain and joint-velocity limits, one period of feature delay, no
     noise): how far its features go beyond the bounding box (per camera, per image axis) of
-    the start image, the goal image and the ideal planned path. A positive excess larger than
-    the margin is needed for a field-of-view exit that the planned run would not also have.
-    Measured for every rig of the search, and on the default rig for variants of the law.
+    the start image, the goal image and the ideal planned path, and their smallest distance
+    from an image border (negative: a field-of-view exit). A positive excess larger than the
+    margin is needed for a field-of-view exit that the planned run would not also have.
+    Measured for every rig of the search with J at the current q (``--jacobian true``) and J
+    at the goal held constant (``true-desired``), and on the default rig for variants of the
+    law.
 """
 
 from __future__ import annotations
@@ -199,24 +202,37 @@ def convergent_rig(azimuth, elevation, distance, baseline, key_margin, path_marg
     return cameras(f), target
 
 
-def direct_excess(cams, q_goal, law=None, duration: float = 6.0) -> tuple[float, float]:
+def direct_run(cams, q_goal, law=None, duration: float = 6.0) -> dict[str, float]:
     """Plain IBVS with the exact J on the kinematic loop (docstring (c)).
 
+    ``law`` may set ``gain``, ``limits``, ``rows`` (the feature rows servoed on) and
+    ``jacobian_at`` ("current": J(q) every period, "desired": J(q_goal) held constant, "mean":
+    their mean; ``TrueImageJacobian``'s policies).
+
     Returns:
-        (excess px, final max |q - q_goal| rad).
+        ``excess_px`` beyond the box of the start image, goal image and ideal planned path;
+        ``border_margin_px``, the smallest distance of the run's features from an image
+        border (negative: a field-of-view exit); ``final_joint_error_rad``, max |q - q_goal|.
     """
     law = law or {}
     gain = law.get("gain", CASE1.controller.gain)
     limits = law.get("limits", LIMITS)
     rows = law.get("rows")
+    at = law.get("jacobian_at", "current")
     dt = CASE1.camera_period
     goal = features(cams, q_goal)
+    J_goal = jacobian(cams, q_goal)
     q = Q0.copy()
     delayed = features(cams, q)
     visited = [q.copy()]
     for _ in range(int(round(duration / dt))):
         s = features(cams, q)
-        J = jacobian(cams, q)
+        if at == "desired":
+            J = J_goal
+        else:
+            J = jacobian(cams, q)
+            if at == "mean":
+                J = 0.5 * (J + J_goal)
         sel = slice(None) if rows is None else rows
         q_dot = ibvs_joint_velocity(
             J[sel], delayed[sel], goal[sel], gain, max_joint_velocity=limits, damping=1.0
@@ -235,7 +251,12 @@ def direct_excess(cams, q_goal, law=None, duration: float = 6.0) -> tuple[float,
         seen = np.concatenate([c.project(led_positions_from_q(v))[0] for v in visited])
         seen = seen[np.all(np.isfinite(seen), axis=1)]
         excess = max(excess, float(np.max(lo - seen)), float(np.max(seen - hi)))
-    return excess, float(np.max(np.abs(q - q_goal)))
+    run_points = np.concatenate([led_positions_from_q(v) for v in visited])
+    return {
+        "excess_px": excess,
+        "border_margin_px": margin(cams, run_points),
+        "final_joint_error_rad": float(np.max(np.abs(q - q_goal))),
+    }
 
 
 class _Renderer:
@@ -311,7 +332,7 @@ def main(argv: list[str] | None = None) -> int:
 
     cams = default_cameras()
     default = rig_metrics(cams)
-    default["direct_excess_px"] = [direct_excess(cams, g)[0] for g in (QG1, QG2)]
+    default["direct_excess_px"] = [direct_run(cams, g)["excess_px"] for g in (QG1, QG2)]
     if not args.skip_render:
         default["worst_centroid_error_px"] = visibility(cams)
     print("default rig:", json.dumps({k: np.round(v, 4).tolist() for k, v in default.items()}))
@@ -325,10 +346,10 @@ def main(argv: list[str] | None = None) -> int:
         ("no joint-velocity limits", {"limits": None}),
         ("gain 5, no limits", {"gain": 5.0, "limits": None}),
         ("right camera only", {"rows": right_only}),
+        ("J at the goal, constant (true-desired)", {"jacobian_at": "desired"}),
+        ("mean of J and J at the goal (true-mean)", {"jacobian_at": "mean"}),
     ):
-        variants[name] = [dict(zip(("excess_px", "final_joint_error_rad"),
-                                   direct_excess(cams, g, law), strict=True))
-                          for g in (QG1, QG2)]  # fmt: skip
+        variants[name] = [direct_run(cams, g, law) for g in (QG1, QG2)]
         print(f"direct, {name}:", variants[name])
 
     rigs = []
@@ -341,7 +362,11 @@ def main(argv: list[str] | None = None) -> int:
         row = {"azimuth_deg": az, "elevation_deg": el, "distance_m": dist, "baseline_m": base,
                "fixation_point": target.round(4).tolist()}  # fmt: skip
         row.update(rig_metrics(rig))
-        row["direct_excess_px"] = max(direct_excess(rig, g)[0] for g in (QG1, QG2))
+        for at in ("current", "desired"):
+            runs = [direct_run(rig, g, {"jacobian_at": at}) for g in (QG1, QG2)]
+            suffix = "" if at == "current" else "_desired"
+            row[f"direct_excess{suffix}_px"] = max(r["excess_px"] for r in runs)
+            row[f"direct_border_margin{suffix}_px"] = min(r["border_margin_px"] for r in runs)
         rigs.append((row, rig))
     print(f"{len(rigs)} rigs; max direct excess over all: "
           f"{max(r['direct_excess_px'] for r, _ in rigs):.1f} px", file=sys.stderr)  # fmt: skip
@@ -365,8 +390,17 @@ def main(argv: list[str] | None = None) -> int:
         "visible_rigs": visible,
         "visible": len(visible),
         "max_direct_excess_px": max(r["direct_excess_px"] for r, _ in rigs),
+        "max_direct_excess_desired_px": max(r["direct_excess_desired_px"] for r, _ in rigs),
+        "rigs_where_direct_leaves_the_image": sum(
+            r["direct_border_margin_px"] < 0 for r, _ in rigs
+        ),
+        "rigs_where_direct_desired_leaves_the_image": sum(
+            r["direct_border_margin_desired_px"] < 0 for r, _ in rigs
+        ),
     }
-    header = "az   el    d    b     f   floor1  floor2  sig1  marg  path  expl  excess  vis"
+    header = (
+        "az   el    d    b     f   floor1  floor2  sig1  marg  path  expl  excess  exc_d  vis"
+    )
     print(header)
     for row, _ in rigs[: max(40, rendered)]:
         print(
@@ -375,7 +409,8 @@ def main(argv: list[str] | None = None) -> int:
             f"{row['noise_floor_goal1_rad']:.4f}  {row['noise_floor_goal2_rad']:.4f} "
             f"{row['sigma_min_goal1_px_per_rad']:5.1f} {row['margin_key_px']:5.1f} "
             f"{row['margin_path_px']:5.1f} {row['margin_exploration_px']:5.1f} "
-            f"{row['direct_excess_px']:6.1f}  {row.get('worst_centroid_error_px', np.nan):.1f}"
+            f"{row['direct_excess_px']:6.1f} {row['direct_excess_desired_px']:6.1f}  "
+            f"{row.get('worst_centroid_error_px', np.nan):.1f}"
         )
     print(json.dumps({k: v for k, v in summary.items() if k != "visible_rigs"}, indent=1))
     for row in visible:
