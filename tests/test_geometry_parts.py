@@ -167,11 +167,12 @@ def test_a_reflection_is_not_a_displacement() -> None:
         analyse_screw(np.diag([1.0, 1.0, -1.0, 1.0]))
 
 
-def test_bundle_jacobian_matches_finite_differences() -> None:
+@pytest.mark.parametrize("prior_weight", [0.0, 3.0])
+def test_bundle_jacobian_matches_finite_differences(prior_weight: float) -> None:
     rng = np.random.default_rng(0)
     J, M = 3, 5
     problem = bundle._Problem(
-        rng.normal(size=(3, 3)), rng.normal(size=3), rng.normal(size=(J, 2, M, 2))
+        rng.normal(size=(3, 3)), rng.normal(size=3), rng.normal(size=(J, 2, M, 2)), prior_weight
     )
     K = np.array([[300.0, 2.0, 150.0], [0.0, 310.0, 140.0], [0.0, 0.0, 1.0]])
     x = problem.pack(
@@ -281,3 +282,21 @@ def test_scene_points_leave_the_true_plane_at_infinity_on_one_side(scene) -> Non
     assert bundle.quasi_affine(plane_at_infinity, working)
     through_the_scene = np.linalg.svd(recon.scene_points[:3])[2][-1]
     assert not bundle.quasi_affine(through_the_scene, working)
+
+
+def test_square_pixel_prior_measures_skew_and_aspect_of_each_camera() -> None:
+    """The prior's residuals are the relative skew and aspect of K, whatever R and scale."""
+    rng = np.random.default_rng(3)
+    J, M = 2, 5
+    problem = bundle._Problem(
+        rng.normal(size=(3, 3)), rng.normal(size=3), rng.normal(size=(J, 2, M, 2)), 2.0
+    )
+    fx, fy, s = 400.0, 420.0, 3.0
+    skewed = np.array([[fx, s, 150.0], [0.0, fy, 140.0], [0.0, 0.0, 1.0]])
+    square = np.array([[fx, 0.0, 150.0], [0.0, fx, 140.0], [0.0, 0.0, 1.0]])
+    R = cv2.Rodrigues(np.array([0.3, -0.2, 0.5]))[0]
+    cameras = np.stack([np.stack([skewed @ R, 2.5 * square @ R.T])])  # (1, 2, 3, 3)
+    residuals, _ = problem._prior(cameras, with_jacobian=False)
+    trace = fx**2 + s**2 + fy**2
+    expected = 2.0 * np.array([2 * s * fy / trace, (fx**2 + s**2 - fy**2) / trace, 0.0, 0.0])
+    np.testing.assert_allclose(residuals[0], expected, atol=1e-12)

@@ -9,9 +9,11 @@ the plane at infinity pi = (-K^-T v, 1); the cameras of the Euclidean frame are 
 
 The unknowns are K (5), v (3), a rigid motion per pose after the first (6 each) and the
 gripper points in the first pose (3 each); the residuals are every gripper point's pixel
-error in both images at every pose. The fit is a Levenberg-Marquardt least squares with an
-analytic Jacobian. With two poses one direction stays free (a scaling along the screw axis
-commutes with the motion); the views are invariant to it.
+error in both images at every pose and, optionally, a weak square-pixel prior: the relative
+skew and aspect error of both cameras, times a weight (`prior_weight`, in pixels). The fit
+is a Levenberg-Marquardt least squares with an analytic Jacobian. With two poses and no
+prior one direction stays free (a scaling along the screw axis commutes with the motion);
+the views are invariant to it, and the prior fixes it.
 
 Every estimate of this form is exactly a displacement conjugate, so its eigenvalues are
 {1, 1, e^{i theta}, e^{-i theta}} by construction (the paper's eqs. 14-16 hold exactly).
@@ -44,7 +46,7 @@ class EuclideanModel:
         rotations: `(J, 3, 3)` the gripper's rotation at every pose (the first is I).
         translations: `(J, 3)`.
         points: `(M, 3)` the gripper points at the first pose.
-        rms_px: RMS pixel residual of the fit.
+        rms_px: RMS pixel residual of the fit (the prior's residuals not included).
     """
 
     K: np.ndarray
@@ -85,26 +87,82 @@ def _rodrigues(rotation_vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Problem:
-    """Residuals and Jacobian of the bundle adjustment for fixed canonical cameras."""
+    """Residuals and Jacobian of the bundle adjustment for fixed canonical cameras.
 
-    def __init__(self, B: np.ndarray, e2: np.ndarray, images: np.ndarray):
+    The residuals are the pixel errors `(J, 2, M, 2)`, flattened, then with a positive
+    `prior_weight` the four square-pixel terms of :meth:`_prior`.
+    """
+
+    def __init__(
+        self, B: np.ndarray, e2: np.ndarray, images: np.ndarray, prior_weight: float = 0.0
+    ):
         self.B = B
         self.e2 = e2
         self.images = images  # (J, 2, M, 2)
+        self.prior_weight = prior_weight
         self.num_poses, _, self.num_points, _ = images.shape
         self.num_params = 8 + 6 * (self.num_poses - 1) + 3 * self.num_points
         self._k_rows, self._k_cols = np.array(_K_ENTRIES).T
         self._sources = np.stack([np.eye(3), B])  # dC/dK_ij = S[:, i] e_j^T, left and right
         self._camera_offsets = np.stack([np.zeros(3), e2])  # (2, 3)
+        # d(camera 3x3 part)/d(K_ij or v_l) = u g^T, u constant, g a column of the part:
+        # u = S[:, i], g = column j for K_ij; u = e' (right camera only), g = column l for v_l
+        directions = np.zeros((2, 8, 3))
+        directions[:, :5] = np.swapaxes(self._sources[:, :, self._k_rows], 1, 2)
+        directions[1, 5:] = e2
+        # the entries (a, b) of W = C C^T the prior needs: 00, 01, 11, 02, 12, 22
+        self._prior_rows, self._prior_cols = (
+            np.array([0, 0, 1, 0, 1, 2]),
+            np.array([0, 1, 1, 2, 2, 2]),
+        )
+        self._prior_u = (directions[..., self._prior_rows], directions[..., self._prior_cols])
+        self._prior_columns = np.r_[self._k_cols, 0, 1, 2]
+
+    def _prior(self, cameras: np.ndarray, with_jacobian: bool):
+        """Square-pixel residuals `(C, 4)` of the `(C, 2, 3, 3)` camera parts (and `(C, 4, 8)`).
+
+        For each camera C = K_c R_c the upper-left Schur complement N of W = C C^T is
+        K2 K2^T, K2 = [[fx, s], [0, fy]]: the terms 2 N_01 / tr N ~ s / f (skew) and
+        (N_00 - N_11) / tr N ~ (fx - fy) / f (aspect), times `prior_weight`.
+        """
+        W = cameras @ np.swapaxes(cameras, -1, -2)  # (C, 2, 3, 3)
+        w00, w01, w11 = W[..., 0, 0], W[..., 0, 1], W[..., 1, 1]
+        w02, w12, w22 = W[..., 0, 2], W[..., 1, 2], W[..., 2, 2]
+        n00, n01, n11 = w00 - w02 * w02 / w22, w01 - w02 * w12 / w22, w11 - w12 * w12 / w22
+        trace = n00 + n11
+        skew, aspect = 2 * n01 / trace, (n00 - n11) / trace
+        residuals = self.prior_weight * np.stack([skew, aspect], -1).reshape(len(W), 4)
+        if not with_jacobian:
+            return residuals, None
+        g = np.swapaxes(cameras[..., self._prior_columns], -1, -2)  # (C, 2, 8, 3)
+        u_a, u_b = self._prior_u  # (2, 8, 6)
+        d_w = u_a * g[..., self._prior_cols] + g[..., self._prior_rows] * u_b  # (C, 2, 8, 6)
+        d00, d01, d11, d02, d12, d22 = np.moveaxis(d_w, -1, 0)
+        e0, e1 = (w02 / w22)[..., None], (w12 / w22)[..., None]  # (C, 2, 1)
+        d02, d12 = d02 - e0 * d22, d12 - e1 * d22
+        dn00 = d00 - 2 * e0 * d02 - e0**2 * d22
+        dn11 = d11 - 2 * e1 * d12 - e1**2 * d22
+        dn01 = d01 - e0 * d12 - e1 * d02 - e0 * e1 * d22
+        d_trace = dn00 + dn11
+        trace = trace[..., None]
+        d_skew = (2 * dn01 - skew[..., None] * d_trace) / trace
+        d_aspect = (dn00 - dn11 - aspect[..., None] * d_trace) / trace
+        d_terms = np.stack([d_skew, d_aspect], -2)  # (C, 2, 2, 8)
+        return residuals, self.prior_weight * d_terms.reshape(len(W), 4, 8)
 
     def pack(self, K, v, rotation_vectors, translations, points) -> np.ndarray:
+        """The parameters `(..., N)` (K entries, v, r and t of every pose, the points) of
+        `(..., 3, 3)` K, `(..., 3)` v, `(..., J - 1, 3)` r and t and `(..., M, 3)` points."""
+        batch = K.shape[:-2]
+        motions = np.concatenate([rotation_vectors, translations], axis=-1)
         return np.concatenate(
             [
-                [K[i, j] for i, j in _K_ENTRIES],
+                K[..., self._k_rows, self._k_cols],
                 v,
-                np.column_stack([rotation_vectors, translations]).ravel(),
-                points.ravel(),
-            ]
+                motions.reshape(batch + (-1,)),
+                points.reshape(batch + (-1,)),
+            ],
+            axis=-1,
         )
 
     def unpack(self, x: np.ndarray):
@@ -146,12 +204,20 @@ class _Problem:
         w = np.einsum("ckab,cjmb->cjkma", cameras, Z) + self._camera_offsets[None, None, :, None]
         uv = w[..., :2] / w[..., 2:]  # (C, J, 2, M, 2)
         residuals = (uv - self.images).reshape(C, -1)
+        if self.prior_weight > 0:
+            prior, d_prior = self._prior(cameras, with_jacobian)
+            residuals = np.concatenate([residuals, prior], axis=1)
         if not with_jacobian:
             return residuals
         d_uv = np.zeros((C, J, 2, M, 2, 3))  # d(uv)/dw
         d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
         d_uv[..., 2] = -uv / w[..., 2:]
-        jacobian = np.zeros((C, J, 2, M, 2, self.num_params))
+        num_prior = 4 if self.prior_weight > 0 else 0
+        full_jacobian = np.zeros((C, residuals.shape[1], self.num_params))
+        if num_prior:
+            full_jacobian[:, -num_prior:, :8] = d_prior
+        pixel_rows = full_jacobian.shape[1] - num_prior
+        jacobian = full_jacobian[:, :pixel_rows].reshape(C, J, 2, M, 2, self.num_params)
         through = np.einsum("cjkmxa,kai->cjkmxi", d_uv, self._sources)
         jacobian[..., :5] = through[..., rows] * Z[:, :, None, :, None][..., cols]
         jacobian[:, :, 1, :, :, 5:8] = (d_uv[:, :, 1] @ self.e2)[..., None] * Z[:, :, :, None]
@@ -170,31 +236,31 @@ class _Problem:
         point_columns = jacobian[..., 8 + 6 * (J - 1) :].reshape(C, J, 2, M, 2, M, 3)
         point_index = np.arange(M)
         point_columns[:, :, :, point_index, :, point_index] = point_block
-        return residuals, jacobian.reshape(C, -1, self.num_params)
+        return residuals, full_jacobian
 
 
-def _invariant_conics(linear: np.ndarray) -> np.ndarray | None:
-    """`(2, 3, 3)` the p.s.d. conics l l^T and Re(c c^H) invariant under a rotation conjugate.
+def _invariant_conics(linear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`(P, 2, 3, 3)` p.s.d. conics l l^T and Re(c c^H) invariant under rotation conjugates.
 
-    `linear` `(3, 3)` is first moved to the nearest rotation conjugate (eigenvalues
-    {1, e^{+-i theta}}); l and c are its left eigenvectors for 1 and e^{i theta}, so every
-    positive combination a l l^T + b Re(c c^H) is a metric in which it is a rotation. None
-    when `linear` is not near a rotation conjugate (det <= 0 or no complex pair).
+    Each of `linear` `(P, 3, 3)` is first moved to the nearest rotation conjugate
+    (eigenvalues {1, e^{+-i theta}}); l and c are its left eigenvectors for 1 and
+    e^{i theta}, so every positive combination a l l^T + b Re(c c^H) is a metric in which it
+    is a rotation. Also `(P,)` valid: False (and the conics meaningless) when a matrix is not
+    near a rotation conjugate (det <= 0 or no complex pair).
     """
-    moved, valid = nearest_rotation_conjugates(linear[None])
-    if not valid[0]:
-        return None
-    values, vectors = np.linalg.eig(moved[0].T)
-    real = np.argmin(np.abs(values.imag))
-    rotating = np.argmax(values.imag)
-    axis = vectors[:, real].real
-    circular = vectors[:, rotating]
-    planar = np.outer(circular, circular.conj()).real
-    return np.stack([np.outer(axis, axis) / (axis @ axis), planar / np.trace(planar)])
+    moved, valid = nearest_rotation_conjugates(linear)
+    values, vectors = np.linalg.eig(np.swapaxes(moved, 1, 2))
+    index = np.arange(len(linear))
+    axis = vectors[index, :, np.argmin(np.abs(values.imag), axis=1)].real  # (P, 3)
+    circular = vectors[index, :, np.argmax(values.imag, axis=1)]
+    planar = np.einsum("pi,pj->pij", circular, circular.conj()).real
+    axial = np.einsum("pi,pj->pij", axis, axis) / np.sum(axis**2, axis=1)[:, None, None]
+    planar = planar / np.trace(planar, axis1=1, axis2=2)[:, None, None]
+    return np.stack([axial, planar], axis=1), valid
 
 
-def _conic_from_motions(affine_linear: list[np.ndarray], prior: np.ndarray) -> np.ndarray:
-    """omega `(3, 3)` p.d. with M_j^T omega M_j = omega for the affine linear parts M_j.
+def _conic_from_motions(affine_linear: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    """omega `(P, 3, 3)` p.d. with M_j^T omega M_j = omega for each row of `(P, Q, 3, 3)` M_j.
 
     Several motions fix omega up to scale (least squares over their invariance conditions).
     One rotation leaves a two-dimensional cone a l l^T + b Re(c c^H), a, b > 0 (a scaling
@@ -203,96 +269,130 @@ def _conic_from_motions(affine_linear: list[np.ndarray], prior: np.ndarray) -> n
     """
     # Work in the frame of the prior's camera, where omega is near the identity and the
     # conditions are well scaled: M' = S^-1 M S, omega' = S^T omega S with S S^T = prior^-1.
-    S = _upper_cholesky_of_inverse(prior)
+    S = _upper_cholesky_of_inverse(prior[None])[0]
     S_inv = np.linalg.inv(S)
-    affine_linear = [S_inv @ M @ S for M in affine_linear]
-    return S_inv.T @ _conic_in_prior_frame(affine_linear, S.T @ prior @ S) @ S_inv
+    omega = _conic_in_prior_frame(S_inv @ affine_linear @ S, S.T @ prior @ S)
+    return S_inv.T @ omega @ S_inv
 
 
-def _conic_in_prior_frame(affine_linear: list[np.ndarray], prior: np.ndarray) -> np.ndarray:
+def _conic_in_prior_frame(affine_linear: np.ndarray, prior: np.ndarray) -> np.ndarray:
     """:func:`_conic_from_motions` for well-scaled motions and a prior near the identity."""
     prior = prior / np.linalg.norm(prior)
-    if len(affine_linear) > 1:
+    count, num_motions = affine_linear.shape[:2]
+    solved = np.zeros(count, dtype=bool)
+    omega = np.zeros((count, 3, 3))
+    if num_motions > 1:
         index = np.triu_indices(3)
         basis = np.zeros((6, 3, 3))  # symmetric unit matrices E_ij = E_ji
         basis[np.arange(6), index[0], index[1]] = 1.0
         basis[np.arange(6), index[1], index[0]] = 1.0
-        motions = np.array(affine_linear)
-        motions /= np.cbrt(np.abs(np.linalg.det(motions)))[:, None, None]
-        # the invariance M^T omega M = omega, linear in omega's six entries: (P, 6, 6)
-        moved = np.einsum("pba,ebc,pcd->pead", motions, basis, motions) - basis
-        rows = np.swapaxes(moved[:, :, index[0], index[1]], 1, 2).reshape(-1, 6)
+        motions = affine_linear / np.cbrt(np.abs(np.linalg.det(affine_linear)))[..., None, None]
+        # the invariance M^T omega M = omega, linear in omega's six entries: (P, Q, 6, 6)
+        moved = np.einsum("pqba,ebc,pqcd->pqead", motions, basis, motions) - basis
+        rows = np.swapaxes(moved[..., index[0], index[1]], -1, -2).reshape(count, -1, 6)
         _, singular, vt = np.linalg.svd(rows)
-        omega = np.zeros((3, 3))
-        omega[index] = vt[-1]
-        omega = omega + omega.T - np.diag(np.diag(omega))
-        omega *= np.sign(np.trace(omega))
-        if singular[-2] > 1e-6 * singular[0] and np.linalg.eigvalsh(omega)[0] > 0:
-            return omega
-    cones = (cone for M in affine_linear if (cone := _invariant_conics(M)) is not None)
-    cone = next(cones, None)
-    if cone is None:  # every motion a translation: omega is not constrained
-        return prior
-    gram = np.einsum("aij,bij->ab", cone, cone)
-    weights = np.linalg.solve(gram, np.einsum("aij,ij->a", cone, prior))
-    weights = np.maximum(weights, 1e-3 * np.max(np.abs(weights)) + 1e-12)
-    return np.einsum("a,aij->ij", weights, cone)
+        omega[:, index[0], index[1]] = vt[:, -1]
+        omega = omega + np.swapaxes(omega, 1, 2) - omega * np.eye(3)
+        omega *= np.sign(np.trace(omega, axis1=1, axis2=2))[:, None, None]
+        solved = (singular[:, -2] > 1e-6 * singular[:, 0]) & (np.linalg.eigvalsh(omega)[:, 0] > 0)
+    cones, valid = _invariant_conics(affine_linear.reshape(-1, 3, 3))
+    cones, valid = cones.reshape(count, num_motions, 2, 3, 3), valid.reshape(count, -1)
+    cone = cones[np.arange(count), np.argmax(valid, axis=1)]  # the first valid motion's
+    constrained = valid.any(axis=1)  # else every motion a translation: omega is free
+    gram = np.einsum("paij,pbij->pab", cone, cone)
+    gram = np.where(constrained[:, None, None], gram, np.eye(2))
+    weights = np.linalg.solve(gram, np.einsum("paij,ij->pa", cone, prior)[..., None])[..., 0]
+    weights = np.maximum(weights, 1e-3 * np.max(np.abs(weights), axis=1, keepdims=True) + 1e-12)
+    from_cone = np.where(
+        constrained[:, None, None], np.einsum("pa,paij->pij", weights, cone), prior
+    )
+    return np.where(solved[:, None, None], omega, from_cone)
 
 
 def _upper_cholesky_of_inverse(omega: np.ndarray) -> np.ndarray:
-    """Upper-triangular K with K K^T = omega^-1, K_33 = 1."""
-    S = np.linalg.inv(omega)
+    """Upper-triangular K `(P, 3, 3)` with K K^T = omega^-1, K_33 = 1, for `(P, 3, 3)` omega."""
     flip = np.eye(3)[::-1]
-    lower = np.linalg.cholesky(flip @ S @ flip)
+    lower = np.linalg.cholesky(flip @ np.linalg.inv(omega) @ flip)
     K = flip @ lower @ flip
-    return K / K[2, 2]
+    return K / K[:, 2:, 2:]
 
 
 def _kabsch(source: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid (R, t) `(P, 3, 3)`, `(P, 3)` minimising |R source + t - target| for each target.
+    """Rigid (R, t) `(..., 3, 3)`, `(..., 3)` minimising |R source + t - target|.
 
-    `source` `(M, 3)`, `targets` `(P, M, 3)`.
+    `source` and `targets` `(..., M, 3)` (broadcast against each other).
     """
-    cs, ct = source.mean(axis=0), targets.mean(axis=1)
-    u, _, vt = np.linalg.svd(np.swapaxes(targets - ct[:, None], 1, 2) @ (source - cs))
-    flip = np.ones((len(targets), 3))
-    flip[:, 2] = np.sign(np.linalg.det(u @ vt))
-    R = (u * flip[:, None]) @ vt
-    return R, ct - R @ cs
+    cs, ct = source.mean(axis=-2), targets.mean(axis=-2)
+    u, _, vt = np.linalg.svd(
+        np.swapaxes(targets - ct[..., None, :], -1, -2) @ (source - cs[..., None, :])
+    )
+    flip = np.ones(u.shape[:-1])
+    flip[..., 2] = np.sign(np.linalg.det(u @ vt))
+    R = (u * flip[..., None, :]) @ vt
+    return R, ct - np.einsum("...ij,...j->...i", R, cs)
 
 
-def initial_model(
-    poses: np.ndarray, plane: np.ndarray, pixel_scale: float
+def initial_models(
+    poses: np.ndarray, planes: np.ndarray, pixel_scale: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """K, v, rotations, translations and points from projective `(J, M, 4)` poses.
 
-    `plane` is an estimate of pi_inf in the canonical frame: the affine reconstruction it
-    gives fixes the absolute conic through the motions' linear parts.
+    One start per row of `planes` `(P, 4)`, estimates of pi_inf in the canonical frame: the
+    affine reconstruction a plane gives fixes the absolute conic through the motions'
+    linear parts. Returns `(P, 3, 3)`, `(P, 3)`, `(P, J, 3, 3)`, `(P, J, 3)` and
+    `(P, M, 3)`; raises LinAlgError if a plane's start is degenerate.
     """
-    plane = plane / plane[3]
-    A_affine = np.eye(4)
-    A_affine[3] = plane
-    affine_points = poses @ A_affine.T
-    Z = affine_points[..., :3] / affine_points[..., 3:]
-    source = np.column_stack([Z[0], np.ones(len(Z[0]))])
-    affine = np.linalg.pinv(source) @ Z[1:]  # (J - 1, 4, 3): every pose's affine fit
-    linear_parts = list(np.swapaxes(affine[:, :3], 1, 2))
-    prior_K = np.array([[pixel_scale, 0, 0], [0, pixel_scale, 0], [0, 0, 1.0]])
+    planes = planes / planes[:, 3:]
+    Z = poses[None, ..., :3] / np.einsum("jmi,pi->pjm", poses, planes)[..., None]  # (P, J, M, 3)
+    source = np.concatenate([Z[:, 0], np.ones(Z.shape[:1] + Z.shape[2:3] + (1,))], axis=-1)
+    affine = np.linalg.pinv(source)[:, None] @ Z[:, 1:]  # (P, J - 1, 4, 3): each pose's fit
+    linear_parts = np.swapaxes(affine[..., :3, :], -1, -2)
+    prior_K = np.diag([pixel_scale, pixel_scale, 1.0])
     prior = np.linalg.inv(prior_K @ prior_K.T)
     K = _upper_cholesky_of_inverse(_conic_from_motions(linear_parts, prior))
-    v = -K.T @ plane[:3]
-    Y = np.linalg.solve(K, Z.reshape(-1, 3).T).T.reshape(Z.shape)
-    R, t = _kabsch(Y[0], Y[1:])
-    rotations = np.concatenate([np.eye(3)[None], R])
-    translations = np.concatenate([np.zeros((1, 3)), t])
-    return K, v, rotations, translations, Y[0]
+    v = -np.einsum("pji,pj->pi", K, planes[:, :3])
+    Y = np.linalg.solve(K[:, None], np.swapaxes(Z, -1, -2))  # (P, J, 3, M)
+    Y = np.swapaxes(Y, -1, -2)
+    R, t = _kabsch(Y[:, :1], Y[:, 1:])
+    rotations = np.concatenate([np.broadcast_to(np.eye(3), (len(planes), 1, 3, 3)), R], axis=1)
+    translations = np.concatenate([np.zeros((len(planes), 1, 3)), t], axis=1)
+    return K, v, rotations, translations, Y[:, 0]
 
 
-def _pack_start(problem: _Problem, start: tuple[np.ndarray, ...]) -> np.ndarray:
-    """The parameter vector of `start` = (K, v, rotations, translations, points)."""
-    K, v, rotations, translations, points = start
-    rotation_vectors = np.array([cv2.Rodrigues(R)[0].ravel() for R in rotations[1:]])
-    return problem.pack(K, v, rotation_vectors.reshape(-1, 3), translations[1:], points)
+def _starts(
+    problem: _Problem,
+    poses: np.ndarray,
+    images: np.ndarray,
+    planes: list[np.ndarray],
+    scene_points: np.ndarray,
+) -> np.ndarray:
+    """`(C, N)` parameters of :func:`initial_models` for the planes that leave all the points
+    on one side (those with a degenerate start are left out)."""
+    pixel_scale = float(np.max(np.abs(images)))
+    points = np.vstack([poses.reshape(-1, 4), scene_points])
+    planes = np.array(planes).reshape(-1, 4)
+    sides = points @ planes.T  # (K, P)
+    planes = planes[(planes[:, 3] != 0) & (np.all(sides > 0, axis=0) | np.all(sides < 0, axis=0))]
+    if not len(planes):
+        return np.empty((0, problem.num_params))
+    try:
+        starts = [initial_models(poses, planes, pixel_scale)]
+    except np.linalg.LinAlgError:  # some start is degenerate: find it, keep the others
+        starts = []
+        for plane in planes:
+            try:
+                starts.append(initial_models(poses, plane[None], pixel_scale))
+            except np.linalg.LinAlgError:
+                continue
+    if not starts:
+        return np.empty((0, problem.num_params))
+    K, v, rotations, translations, points = (
+        np.concatenate(part) for part in zip(*starts, strict=True)
+    )
+    motions = rotations[:, 1:].reshape(-1, 3, 3)
+    rotation_vectors = np.array([cv2.Rodrigues(R)[0].ravel() for R in motions])
+    shape = translations[:, 1:].shape
+    return problem.pack(K, v, rotation_vectors.reshape(shape), translations[:, 1:], points)
 
 
 def _fit_batch(
@@ -302,16 +402,19 @@ def _fit_batch(
     x, cost = batched_levenberg_marquardt(
         problem.evaluate_batch, x, iterations, tolerance=FIT_TOLERANCE, prune_ratio=prune_ratio
     )
-    models = [_model(problem, p, c) for p, c in zip(x, cost, strict=True) if np.isfinite(c)]
+    models = [_model(problem, p) for p, c in zip(x, cost, strict=True) if np.isfinite(c)]
     return sorted(models, key=lambda model: model.rms_px)
 
 
-def _model(problem: _Problem, parameters: np.ndarray, cost: float) -> EuclideanModel:
-    """The model of `(N,)` parameters whose sum of squared residuals is `cost`."""
+def _model(problem: _Problem, parameters: np.ndarray) -> EuclideanModel:
+    """The model of `(N,)` parameters, with the RMS of its pixel residuals."""
     K, v, rotation_vectors, translations, points = problem.unpack(parameters)
     rotations = np.array([np.eye(3)] + [cv2.Rodrigues(r)[0] for r in rotation_vectors])
-    rms = float(np.sqrt(cost / (problem.images.size / 2)))
-    return EuclideanModel(K, v, rotations, np.vstack([np.zeros(3), translations]), points, rms)
+    pixels = problem.images.size
+    residuals = problem.evaluate(parameters, False)[:pixels]  # without the prior's
+    rms = float(np.sqrt(np.sum(residuals**2) / (pixels / 2)))
+    translations = np.vstack([np.zeros(3), translations])
+    return EuclideanModel(K, v, rotations, translations, points, rms)
 
 
 def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarray) -> float:
@@ -355,23 +458,6 @@ def quasi_affine(plane: np.ndarray, points: np.ndarray) -> bool:
     return bool(np.all(sides > 0) or np.all(sides < 0))
 
 
-def _starts(
-    poses: np.ndarray, images: np.ndarray, planes: list[np.ndarray], scene_points: np.ndarray
-) -> list[tuple]:
-    """:func:`initial_model` for each plane that leaves all the points on one side."""
-    pixel_scale = float(np.max(np.abs(images)))
-    points = np.vstack([poses.reshape(-1, 4), scene_points])
-    starts = []
-    for plane in planes:
-        if plane[3] == 0 or not quasi_affine(plane, points):
-            continue
-        try:
-            starts.append(initial_model(poses, plane, pixel_scale))
-        except np.linalg.LinAlgError:
-            continue
-    return starts
-
-
 def screen_candidates(
     poses: np.ndarray,
     images: np.ndarray,
@@ -382,6 +468,7 @@ def screen_candidates(
     polish_iterations: int = 200,
     prune_ratio: float | None = None,
     scene_points: np.ndarray | None = None,
+    prior_weight: float = 0.0,
 ) -> list[EuclideanModel]:
     """Models from many candidate planes: all adjusted briefly, the `keep` best further.
 
@@ -389,22 +476,19 @@ def screen_candidates(
     With `prune_ratio`, a fit is no longer polished once its cost exceeds that multiple of
     the best one's. Planes that separate the gripper points or the `scene_points` `(N, 4)`
     (same frame) are not tried, and fits that end up separating them
-    (:func:`is_admissible`) are polished only when too few others are left.
+    (:func:`is_admissible`) are polished only when too few others are left. A positive
+    `prior_weight` (px) adds the square-pixel prior to the fit (:class:`_Problem`).
     """
     scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
-    problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
-    starts = [
-        _pack_start(problem, start) for start in _starts(poses, images, planes, scene_points)
-    ]
-    if not starts:
+    problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images, prior_weight)
+    starts = _starts(problem, poses, images, planes, scene_points)
+    if not len(starts):
         return []
-    x, cost = batched_levenberg_marquardt(
-        problem.evaluate_batch, np.array(starts), screen_iterations
-    )
+    x, cost = batched_levenberg_marquardt(problem.evaluate_batch, starts, screen_iterations)
     order = [index for index in np.argsort(cost) if np.isfinite(cost[index])]
     admissible: list[int] = []
     for index in order:  # the best `keep` admissible fits, then the best of the others
-        if is_admissible(_model(problem, x[index], cost[index]), cameras, scene_points):
+        if is_admissible(_model(problem, x[index]), cameras, scene_points):
             admissible.append(index)
             if len(admissible) == keep:
                 break

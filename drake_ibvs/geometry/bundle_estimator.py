@@ -16,12 +16,13 @@ from drake_ibvs.geometry.screw import analyse_screw
 #: <drake_ibvs.geometry.plane_search.candidate_planes>`): a few planes polished by their
 #: pixel score, then further grid planes, best score first. Two poses leave near-ties at
 #: the paper's noise level, which need many diverse starts (eight shells of grid planes;
-#: four or twelve fail more often); extra poses pin the plane down, and fewer do.
+#: four or twelve fail more often); extra poses pin the plane down, and fewer do. The
+#: polished planes only seed the bundle adjustment, so 20 steps do (40 gain nothing).
 SEARCH = {
     "two_poses": {
         "num_candidates": 3,
         "num_polished": 8,
-        "iterations": 40,
+        "iterations": 20,
         "num_unpolished": 80,
         "radii": (0.1, 0.2, 0.3, 0.45, 0.6, 0.7, 0.8, 0.9),
     },
@@ -42,6 +43,13 @@ PRUNE_RATIO = 2.0
 #: F's epipolar RMS (plus a floor, px): for a good fit both measure the same image noise.
 POOR_FIT_RATIO = 3.0
 POOR_FIT_FLOOR_PX = 1e-6
+#: The square-pixel prior inside the adjustment (see :mod:`~drake_ibvs.geometry.bundle`): its
+#: residuals (relative skew and aspect error of both cameras) are weighted by this
+#: factor times F's epipolar RMS, i.e. a prior standard deviation of ~1/40 = 2.5 % in units
+#: of the image noise (0 for noise-free images). Two poses leave near-ties that the pixels
+#: cannot break, and the prior does; extra poses pin the upgrade down and need none (a prior
+#: there fails more often at a = 3).
+INTRINSICS_PRIOR = {"two_poses": 40.0, "extra_poses": 0.0}
 
 
 def _candidate_planes(recon: Reconstruction) -> list[np.ndarray]:
@@ -80,10 +88,12 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     infinity (a pixel-score search plus grid planes around the points); all are adjusted
     briefly, the best few to convergence, and the most plausible of the equally good fits
     is kept; a warning says so if even that fit is poor. Square pixels (zero skew, unit
-    aspect) are a weak assumption used only to choose among fits that explain the pixels
-    equally well (two poses of five points leave such ties at the paper's noise level);
-    the fit itself uses the pixels alone. A pure rotation without extra poses does not fix
-    A's plane at infinity; the linear estimate is then returned for the screw fall-back.
+    aspect) are a weak assumption: with two poses it enters the fit as a soft prior
+    (:data:`INTRINSICS_PRIOR`, scaled to the image noise), and it chooses among fits that
+    explain the pixels equally well (two poses of five points leave such ties at the
+    paper's noise level); with extra poses the fit uses the pixels alone. A pure rotation
+    without extra poses does not fix A's plane at infinity; the linear estimate is then
+    returned for the screw fall-back.
     """
     G = recon.frame
     poses = recon.poses @ G  # canonical frame of F: X_c = G^T X
@@ -104,6 +114,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         iterations,
         PRUNE_RATIO,
         scene_points,
+        INTRINSICS_PRIOR[case] * recon.epipolar_rms_px,
     )
     if not finals:
         raise DrakeIbvsError(
