@@ -167,12 +167,25 @@ def test_a_reflection_is_not_a_displacement() -> None:
         analyse_screw(np.diag([1.0, 1.0, -1.0, 1.0]))
 
 
-@pytest.mark.parametrize("prior_weight", [0.0, 3.0])
-def test_bundle_jacobian_matches_finite_differences(prior_weight: float) -> None:
+@pytest.mark.parametrize(
+    ("prior_weight", "with_frame_prior"), [(0.0, False), (3.0, False), (0.0, True), (3.0, True)]
+)
+def test_bundle_jacobian_matches_finite_differences(
+    prior_weight: float, with_frame_prior: bool
+) -> None:
     rng = np.random.default_rng(0)
     J, M = 3, 5
+    frame_prior = (
+        bundle.ImageFramePrior(np.array([[150.0, 140.0], [160.0, 150.0]]), 300.0, 5.0, 2.0)
+        if with_frame_prior
+        else None
+    )
     problem = bundle._Problem(
-        rng.normal(size=(3, 3)), rng.normal(size=3), rng.normal(size=(J, 2, M, 2)), prior_weight
+        rng.normal(size=(3, 3)),
+        rng.normal(size=3),
+        rng.normal(size=(J, 2, M, 2)),
+        prior_weight,
+        frame_prior,
     )
     K = np.array([[300.0, 2.0, 150.0], [0.0, 310.0, 140.0], [0.0, 0.0, 1.0]])
     x = problem.pack(
@@ -252,7 +265,6 @@ def test_plane_search_whitens_the_thin_projective_point_cloud() -> None:
     np.testing.assert_allclose(Z.T @ Z / len(Z), np.eye(3), atol=1e-9)
 
 
-
 def _projective_to_true(X_projective: np.ndarray, X_true: np.ndarray) -> np.ndarray:
     """The `(4, 4)` T with X_true ~ T X_projective, by DLT over `(K, 4)` point pairs."""
     rows = []
@@ -300,3 +312,26 @@ def test_square_pixel_prior_measures_skew_and_aspect_of_each_camera() -> None:
     trace = fx**2 + s**2 + fy**2
     expected = 2.0 * np.array([2 * s * fy / trace, (fx**2 + s**2 - fy**2) / trace, 0.0, 0.0])
     np.testing.assert_allclose(residuals[0], expected, atol=1e-12)
+
+
+def test_image_frame_prior_measures_principal_point_and_focal_length() -> None:
+    """The frame prior's residuals: (principal point - centre) / size and log(f / size)."""
+    rng = np.random.default_rng(4)
+    J, M = 2, 5
+    centres = np.array([[150.0, 140.0], [155.0, 145.0]])
+    frame = bundle.ImageFramePrior(centres, 300.0, centre_weight=5.0, focal_weight=2.0)
+    problem = bundle._Problem(
+        rng.normal(size=(3, 3)), rng.normal(size=3), rng.normal(size=(J, 2, M, 2)), 0.0, frame
+    )
+    f, cx, cy = 450.0, 170.0, 130.0
+    K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
+    R = cv2.Rodrigues(np.array([-0.4, 0.1, 0.2]))[0]
+    cameras = np.stack([np.stack([K @ R, 3.0 * K])])  # (1, 2, 3, 3): scale does not matter
+    residuals, _ = problem._prior(cameras, with_jacobian=False)
+    for camera, terms in enumerate(residuals[0].reshape(2, 3)):
+        expected = [
+            5.0 * (cx - centres[camera, 0]) / 300.0,
+            5.0 * (cy - centres[camera, 1]) / 300.0,
+            2.0 * np.log(f / 300.0),
+        ]
+        np.testing.assert_allclose(terms, expected, atol=1e-12)

@@ -10,7 +10,8 @@ the plane at infinity pi = (-K^-T v, 1); the cameras of the Euclidean frame are 
 The unknowns are K (5), v (3), a rigid motion per pose after the first (6 each) and the
 gripper points in the first pose (3 each); the residuals are every gripper point's pixel
 error in both images at every pose and, optionally, a weak square-pixel prior: the relative
-skew and aspect error of both cameras, times a weight (`prior_weight`, in pixels). The fit
+skew and aspect error of both cameras, times a weight (`prior_weight`, in pixels), and a
+weaker prior on their principal points and focal lengths (:class:`ImageFramePrior`). The fit
 is a Levenberg-Marquardt least squares with an analytic Jacobian. With two poses and no
 prior one direction stays free (a scaling along the screw axis commutes with the motion);
 the views are invariant to it, and the prior fixes it.
@@ -86,20 +87,55 @@ def _rodrigues(rotation_vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return R, jacobian.reshape(3, 3, 3)
 
 
+@dataclass(frozen=True)
+class ImageFramePrior:
+    """A weak prior on where the cameras' principal points and focal lengths lie.
+
+    A camera aimed at a scene has its principal point near the middle of what it sees and
+    a focal length of the order of the image's extent: the weak priors of practical
+    self-calibration (e.g. Pollefeys et al., "Visual modeling with a hand-held camera",
+    IJCV 2004: principal point near the image centre, focal length within a factor of a
+    few of the image size). With two poses the pixels leave flat valleys along which the
+    principal point wanders off the image and the focal length drifts (down to a few
+    pixels: a fish-eye, which no pinhole camera is) at a nearly constant pixel RMS; this
+    prior holds the fit where a camera is plausible. The terms are relative (divided by
+    `size`, the log of the focal length), so they do not depend on the image scale.
+
+    Attributes:
+        centres: `(2, 2)` expected principal point of each camera (px).
+        size: expected focal length (px), the unit of the principal-point terms.
+        centre_weight: weight (px) of the terms (principal point - centre) / size.
+        focal_weight: weight (px) of the terms log(focal length / size).
+    """
+
+    centres: np.ndarray
+    size: float
+    centre_weight: float
+    focal_weight: float
+
+
 class _Problem:
     """Residuals and Jacobian of the bundle adjustment for fixed canonical cameras.
 
     The residuals are the pixel errors `(J, 2, M, 2)`, flattened, then with a positive
-    `prior_weight` the four square-pixel terms of :meth:`_prior`.
+    `prior_weight` the four square-pixel terms of :meth:`_prior`, then with a
+    `frame_prior` its six terms (:class:`ImageFramePrior`).
     """
 
     def __init__(
-        self, B: np.ndarray, e2: np.ndarray, images: np.ndarray, prior_weight: float = 0.0
+        self,
+        B: np.ndarray,
+        e2: np.ndarray,
+        images: np.ndarray,
+        prior_weight: float = 0.0,
+        frame_prior: ImageFramePrior | None = None,
     ):
         self.B = B
         self.e2 = e2
         self.images = images  # (J, 2, M, 2)
         self.prior_weight = prior_weight
+        self.frame_prior = frame_prior
+        self.num_prior = (4 if prior_weight > 0 else 0) + (6 if frame_prior is not None else 0)
         self.num_poses, _, self.num_points, _ = images.shape
         self.num_params = 8 + 6 * (self.num_poses - 1) + 3 * self.num_points
         self._k_rows, self._k_cols = np.array(_K_ENTRIES).T
@@ -119,36 +155,67 @@ class _Problem:
         self._prior_columns = np.r_[self._k_cols, 0, 1, 2]
 
     def _prior(self, cameras: np.ndarray, with_jacobian: bool):
-        """Square-pixel residuals `(C, 4)` of the `(C, 2, 3, 3)` camera parts (and `(C, 4, 8)`).
+        """Prior residuals `(C, T)` of the `(C, 2, 3, 3)` camera parts (and `(C, T, 8)`).
 
         For each camera C = K_c R_c the upper-left Schur complement N of W = C C^T is
         K2 K2^T, K2 = [[fx, s], [0, fy]]: the terms 2 N_01 / tr N ~ s / f (skew) and
-        (N_00 - N_11) / tr N ~ (fx - fy) / f (aspect), times `prior_weight`.
+        (N_00 - N_11) / tr N ~ (fx - fy) / f (aspect), times `prior_weight` (T = 4). With a
+        `frame_prior`, also the principal point (W_02, W_12) / W_22 less its centre over
+        its size, and log f = log(tr N / (2 W_22)) / 2 less log size (T += 6). Each term
+        is a function of the six entries of W, so its Jacobian is its gradient in them
+        times theirs in the parameters (one product for all terms).
         """
         W = cameras @ np.swapaxes(cameras, -1, -2)  # (C, 2, 3, 3)
-        w00, w01, w11 = W[..., 0, 0], W[..., 0, 1], W[..., 1, 1]
-        w02, w12, w22 = W[..., 0, 2], W[..., 1, 2], W[..., 2, 2]
-        n00, n01, n11 = w00 - w02 * w02 / w22, w01 - w02 * w12 / w22, w11 - w12 * w12 / w22
+        w = W[..., self._prior_rows, self._prior_cols]  # (C, 2, 6): 00, 01, 11, 02, 12, 22
+        w00, w01, w11, w02, w12, w22 = np.moveaxis(w, -1, 0)
+        e0, e1 = w02 / w22, w12 / w22
+        n00, n01, n11 = w00 - e0 * w02, w01 - e0 * w12, w11 - e1 * w12
         trace = n00 + n11
         skew, aspect = 2 * n01 / trace, (n00 - n11) / trace
-        residuals = self.prior_weight * np.stack([skew, aspect], -1).reshape(len(W), 4)
+        frame = self.frame_prior
+        square = self.prior_weight > 0
+        terms, weights = [], []
+        if square:
+            terms += [skew, aspect]
+            weights += [self.prior_weight] * 2
+        if frame is not None:
+            terms += [
+                (e0 - frame.centres[:, 0]) / frame.size,
+                (e1 - frame.centres[:, 1]) / frame.size,
+                0.5 * np.log(trace / (2 * w22 * frame.size**2)),
+            ]
+            weights += [frame.centre_weight] * 2 + [frame.focal_weight]
+        weights = np.array(weights)
+        residuals = (np.stack(terms, -1) * weights).reshape(len(W), -1)  # per camera
         if not with_jacobian:
             return residuals, None
         g = np.swapaxes(cameras[..., self._prior_columns], -1, -2)  # (C, 2, 8, 3)
         u_a, u_b = self._prior_u  # (2, 8, 6)
         d_w = u_a * g[..., self._prior_cols] + g[..., self._prior_rows] * u_b  # (C, 2, 8, 6)
-        d00, d01, d11, d02, d12, d22 = np.moveaxis(d_w, -1, 0)
-        e0, e1 = (w02 / w22)[..., None], (w12 / w22)[..., None]  # (C, 2, 1)
-        d02, d12 = d02 - e0 * d22, d12 - e1 * d22
-        dn00 = d00 - 2 * e0 * d02 - e0**2 * d22
-        dn11 = d11 - 2 * e1 * d12 - e1**2 * d22
-        dn01 = d01 - e0 * d12 - e1 * d02 - e0 * e1 * d22
-        d_trace = dn00 + dn11
+        # gradients in (w00, w01, w11, w02, w12, w22) of n00, n01, n11 and of the terms
+        d_n = np.zeros(w.shape[:-1] + (3, 6))
+        d_n[..., 0, 0] = d_n[..., 1, 1] = d_n[..., 2, 2] = 1.0
+        d_n[..., 0, 3], d_n[..., 0, 5] = -2 * e0, e0 * e0
+        d_n[..., 1, 3], d_n[..., 1, 4], d_n[..., 1, 5] = -e1, -e0, e0 * e1
+        d_n[..., 2, 4], d_n[..., 2, 5] = -2 * e1, e1 * e1
+        d_trace = d_n[..., 0, :] + d_n[..., 2, :]
         trace = trace[..., None]
-        d_skew = (2 * dn01 - skew[..., None] * d_trace) / trace
-        d_aspect = (dn00 - dn11 - aspect[..., None] * d_trace) / trace
-        d_terms = np.stack([d_skew, d_aspect], -2)  # (C, 2, 2, 8)
-        return residuals, self.prior_weight * d_terms.reshape(len(W), 4, 8)
+        gradients = []
+        if square:
+            gradients += [
+                (2 * d_n[..., 1, :] - skew[..., None] * d_trace) / trace,
+                (d_n[..., 0, :] - d_n[..., 2, :] - aspect[..., None] * d_trace) / trace,
+            ]
+        if frame is not None:
+            d_centre = np.zeros(w.shape[:-1] + (2, 6))
+            d_centre[..., 0, 3] = d_centre[..., 1, 4] = 1.0 / w22
+            d_centre[..., 0, 5], d_centre[..., 1, 5] = -e0 / w22, -e1 / w22
+            d_focal = 0.5 * d_trace / trace
+            d_focal[..., 5] -= 0.5 / w22
+            gradients += [d_centre[..., 0, :] / frame.size, d_centre[..., 1, :] / frame.size]
+            gradients.append(d_focal)
+        d_terms = weights[:, None] * np.stack(gradients, -2) @ np.swapaxes(d_w, -1, -2)
+        return residuals, d_terms.reshape(len(W), -1, 8)  # (C, 2, T/2, 8) per camera
 
     def pack(self, K, v, rotation_vectors, translations, points) -> np.ndarray:
         """The parameters `(..., N)` (K entries, v, r and t of every pose, the points) of
@@ -204,7 +271,7 @@ class _Problem:
         w = np.einsum("ckab,cjmb->cjkma", cameras, Z) + self._camera_offsets[None, None, :, None]
         uv = w[..., :2] / w[..., 2:]  # (C, J, 2, M, 2)
         residuals = (uv - self.images).reshape(C, -1)
-        if self.prior_weight > 0:
+        if self.num_prior:
             prior, d_prior = self._prior(cameras, with_jacobian)
             residuals = np.concatenate([residuals, prior], axis=1)
         if not with_jacobian:
@@ -212,7 +279,7 @@ class _Problem:
         d_uv = np.zeros((C, J, 2, M, 2, 3))  # d(uv)/dw
         d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
         d_uv[..., 2] = -uv / w[..., 2:]
-        num_prior = 4 if self.prior_weight > 0 else 0
+        num_prior = self.num_prior
         full_jacobian = np.zeros((C, residuals.shape[1], self.num_params))
         if num_prior:
             full_jacobian[:, -num_prior:, :8] = d_prior
@@ -469,6 +536,7 @@ def screen_candidates(
     prune_ratio: float | None = None,
     scene_points: np.ndarray | None = None,
     prior_weight: float = 0.0,
+    frame_prior: ImageFramePrior | None = None,
 ) -> list[EuclideanModel]:
     """Models from many candidate planes: all adjusted briefly, the `keep` best further.
 
@@ -477,10 +545,11 @@ def screen_candidates(
     the best one's. Planes that separate the gripper points or the `scene_points` `(N, 4)`
     (same frame) are not tried, and fits that end up separating them
     (:func:`is_admissible`) are polished only when too few others are left. A positive
-    `prior_weight` (px) adds the square-pixel prior to the fit (:class:`_Problem`).
+    `prior_weight` (px) adds the square-pixel prior to the fit, and `frame_prior` the
+    principal-point and focal-length prior (:class:`_Problem`).
     """
     scene_points = np.zeros((0, 4)) if scene_points is None else scene_points
-    problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images, prior_weight)
+    problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images, prior_weight, frame_prior)
     starts = _starts(problem, poses, images, planes, scene_points)
     if not len(starts):
         return []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_ibvs.geometry.bundle import most_plausible, screen_candidates
+from drake_ibvs.geometry.bundle import ImageFramePrior, most_plausible, screen_candidates
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.geometry.estimate import MotionEstimate, estimate_linear, fixed_plane_of_motions
 from drake_ibvs.geometry.motion import estimate_motion_linear
@@ -30,9 +30,11 @@ SEARCH = {
 }
 #: Every start is adjusted briefly (iterations); (how many of the best, iterations) are then
 #: adjusted further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`). Two poses
-#: leave slow, nearly flat valleys, so their screening runs longer.
-SCREEN_ITERATIONS = {"two_poses": 30, "extra_poses": 10}
-POLISH = {"two_poses": (6, 100), "extra_poses": (2, 70)}
+#: leave slow, nearly flat valleys, so their screening runs longer; with the image-frame
+#: prior (:data:`FRAME_PRIOR`) holding the valleys, 20 screening steps and 4 polished fits
+#: fail no more often than 30 and 6 and save ~10 ms.
+SCREEN_ITERATIONS = {"two_poses": 20, "extra_poses": 10}
+POLISH = {"two_poses": (4, 100), "extra_poses": (2, 70)}
 #: Fits within this factor of the best RMS count as equally good; among them the one with
 #: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle.most_plausible`).
 SIMILAR_FIT = 1.2
@@ -50,6 +52,38 @@ POOR_FIT_FLOOR_PX = 1e-6
 #: cannot break, and the prior does; extra poses pin the upgrade down and need none (a prior
 #: there fails more often at a = 3).
 INTRINSICS_PRIOR = {"two_poses": 40.0, "extra_poses": 0.0}
+#: The weak principal-point and focal-length prior inside the adjustment
+#: (:class:`~drake_ibvs.geometry.bundle.ImageFramePrior`, its centre and size taken from the
+#: pixels seen, :func:`_image_frame_prior`): (principal-point, log focal length) weights in
+#: units of F's epipolar RMS, i.e. prior standard deviations of 1/5 of the extent of the
+#: points seen and a factor e in focal length; None for none. Two poses leave valleys along
+#: which the principal point wanders off the image and the focal length drifts down to a
+#: few pixels, with the pixel RMS nearly constant; square pixels alone do not hold them
+#: (the principal-point term does most of the work). Extra poses fix the cameras.
+FRAME_PRIOR: dict[str, tuple[float, float] | None] = {"two_poses": (5.0, 1.0), "extra_poses": None}
+
+
+def _image_frame_prior(recon: Reconstruction, weights: tuple[float, float]) -> ImageFramePrior:
+    """The :class:`~drake_ibvs.geometry.bundle.ImageFramePrior` of the pixels seen.
+
+    The planner is not told the image size; the gripper points at every pose and the
+    calibration points (reprojected: the consistent ones) stand in for it. Each camera's
+    expected principal point is the middle of its points' bounding box, and the expected
+    focal length their larger extent (the mean over both cameras). `weights` (centre, log
+    focal length) are in units of F's epipolar RMS, so the prior vanishes on exact images.
+    """
+    projected = np.einsum("cij,nj->cni", np.stack(recon.cameras), recon.scene_points)
+    seen = np.concatenate(
+        [
+            np.swapaxes(recon.images, 0, 1).reshape(2, -1, 2),
+            projected[..., :2] / projected[..., 2:],
+        ],
+        axis=1,
+    )  # (2, K, 2)
+    low, high = seen.min(axis=1), seen.max(axis=1)
+    size = float(np.mean(np.max(high - low, axis=1)))
+    scale = recon.epipolar_rms_px
+    return ImageFramePrior(0.5 * (low + high), size, weights[0] * scale, weights[1] * scale)
 
 
 def _candidate_planes(recon: Reconstruction) -> list[np.ndarray]:
@@ -91,7 +125,9 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     aspect) are a weak assumption: with two poses it enters the fit as a soft prior
     (:data:`INTRINSICS_PRIOR`, scaled to the image noise), and it chooses among fits that
     explain the pixels equally well (two poses of five points leave such ties at the
-    paper's noise level); with extra poses the fit uses the pixels alone. A pure rotation
+    paper's noise level); so does a weaker prior that the principal points lie near the
+    middle of the points seen and the focal lengths are of the order of their extent
+    (:data:`FRAME_PRIOR`); with extra poses the fit uses the pixels alone. A pure rotation
     without extra poses does not fix A's plane at infinity; the linear estimate is then
     returned for the screw fall-back.
     """
@@ -115,6 +151,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         PRUNE_RATIO,
         scene_points,
         INTRINSICS_PRIOR[case] * recon.epipolar_rms_px,
+        None if FRAME_PRIOR[case] is None else _image_frame_prior(recon, FRAME_PRIOR[case]),
     )
     if not finals:
         raise DrakeIbvsError(
