@@ -316,6 +316,54 @@ def evaluate_targets(rows: list[dict[str, Any]], methods: Sequence[str]) -> list
     return out
 
 
+def error_dominance_targets(
+    records: list[dict[str, Any]], methods: Sequence[str], fail_px: float
+) -> list[dict[str, Any]]:
+    """`full` against `linear` on error over all tasks of each group, not only returned plans.
+
+    The summary's medians cover the plans each method returned, which are different tasks
+    when many raise. Here an exception counts as an infinite error, and `full` passes when
+    its error distribution dominates: for every threshold t at least as many tasks are
+    within t px as with `linear`. The value also gives the share within ``fail_px`` and the
+    median over the tasks where both returned a plan (paired).
+    """
+    if "full" not in methods or "linear" not in methods:
+        return []
+    out = []
+    groups = sorted({(r["noise"], r["extra_poses"]) for r in records if r["noise"] != "exact"})
+    for noise, k in groups:
+        errors = {}
+        for method in ("full", "linear"):
+            group = sorted(
+                (r for r in records if (r["noise"], r["extra_poses"], r["method"])
+                 == (noise, k, method)),
+                key=lambda r: r["task"],
+            )  # fmt: skip
+            errors[method] = np.array([r.get("error_px", np.inf) for r in group])
+        full, linear = errors["full"], errors["linear"]
+        if not len(full) or len(full) != len(linear):
+            continue
+        thresholds = np.unique(np.concatenate([full, linear]))
+        thresholds = thresholds[np.isfinite(thresholds)]
+        within = [np.count_nonzero(e[:, None] <= thresholds, axis=0) for e in (full, linear)]
+        both = np.isfinite(full) & np.isfinite(linear)
+        paired = (
+            f"paired median {np.median(full[both]):.3g} vs {np.median(linear[both]):.3g} px "
+            f"on {both.sum()} tasks"
+            if both.any()
+            else "no task returned by both"
+        )
+        out.append(
+            {
+                "target": f"full better than linear (error over all tasks), a={noise}, {k} extra",
+                "status": "PASS" if np.all(within[0] >= within[1]) else "FAIL",
+                "value": f"within {fail_px:g} px: full {np.mean(full <= fail_px):.1%} vs linear "
+                f"{np.mean(linear <= fail_px):.1%}; {paired}",
+            }
+        )
+    return out
+
+
 def format_number(x: float | None, digits: int = 3) -> str:
     """`digits` significant digits; exponent form for very small or large values; '-' for None."""
     if x is None:
@@ -469,6 +517,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     records.sort(key=lambda r: (r["task"], r["noise"], r["extra_poses"], r["method"]))
     rows = summarise(records, args)
     targets = evaluate_targets(rows, args.methods)
+    targets += error_dominance_targets(records, args.methods, args.fail_px)
     doc: dict[str, Any] = {
         "benchmark": "planner",
         "config": {
