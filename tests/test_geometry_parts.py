@@ -335,3 +335,23 @@ def test_image_frame_prior_measures_principal_point_and_focal_length() -> None:
             2.0 * np.log(f / 300.0),
         ]
         np.testing.assert_allclose(terms, expected, atol=1e-12)
+
+
+def test_image_frame_prior_is_taken_from_the_pixels_seen(scene) -> None:
+    """Centre: the middle of each camera's points; size: their extent; weights ~ the noise."""
+    from drake_ibvs.geometry.bundle_estimator import _image_frame_prior
+    from drake_ibvs.geometry.reconstruction import reconstruct
+
+    P, P2, X = scene
+    gripper, calibration = X[:5], X[5:]
+    image = np.stack([project(P, gripper), project(P2, gripper)])
+    calibration_images = np.stack([project(P, calibration), project(P2, calibration)])
+    recon = reconstruct(np.stack([image, image]), calibration_images)
+    prior = _image_frame_prior(recon, (5.0, 1.0))
+    seen = np.concatenate([image, calibration_images], axis=1)  # (2, K, 2)
+    low, high = seen.min(axis=1), seen.max(axis=1)
+    np.testing.assert_allclose(prior.centres, 0.5 * (low + high), atol=1e-6)
+    np.testing.assert_allclose(prior.size, np.mean(np.max(high - low, axis=1)), rtol=1e-9)
+    # Exact images: F's epipolar RMS, and so the prior's weight, vanish.
+    assert prior.centre_weight == pytest.approx(5.0 * recon.epipolar_rms_px)
+    assert prior.centre_weight < 1e-6 and prior.focal_weight < 1e-6
