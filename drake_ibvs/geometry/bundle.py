@@ -135,7 +135,12 @@ class _Problem:
         self.images = images  # (J, 2, M, 2)
         self.prior_weight = prior_weight
         self.frame_prior = frame_prior
-        self.num_prior = (4 if prior_weight > 0 else 0) + (6 if frame_prior is not None else 0)
+        # per camera: (skew, aspect) with the square-pixel prior, then (cx, cy, log f)
+        weights = [prior_weight] * 2 if prior_weight > 0 else []
+        if frame_prior is not None:
+            weights += [frame_prior.centre_weight] * 2 + [frame_prior.focal_weight]
+        self._prior_weights = np.array(weights)
+        self.num_prior = 2 * len(weights)
         self.num_poses, _, self.num_points, _ = images.shape
         self.num_params = 8 + 6 * (self.num_poses - 1) + 3 * self.num_points
         self._k_rows, self._k_cols = np.array(_K_ENTRIES).T
@@ -174,18 +179,14 @@ class _Problem:
         skew, aspect = 2 * n01 / trace, (n00 - n11) / trace
         frame = self.frame_prior
         square = self.prior_weight > 0
-        terms, weights = [], []
-        if square:
-            terms += [skew, aspect]
-            weights += [self.prior_weight] * 2
+        weights = self._prior_weights
+        terms = [skew, aspect] if square else []
         if frame is not None:
             terms += [
                 (e0 - frame.centres[:, 0]) / frame.size,
                 (e1 - frame.centres[:, 1]) / frame.size,
                 0.5 * np.log(trace / (2 * w22 * frame.size**2)),
             ]
-            weights += [frame.centre_weight] * 2 + [frame.focal_weight]
-        weights = np.array(weights)
         residuals = (np.stack(terms, -1) * weights).reshape(len(W), -1)  # per camera
         if not with_jacobian:
             return residuals, None
@@ -438,8 +439,7 @@ def _starts(
     pixel_scale = float(np.max(np.abs(images)))
     points = np.vstack([poses.reshape(-1, 4), scene_points])
     planes = np.array(planes).reshape(-1, 4)
-    sides = points @ planes.T  # (K, P)
-    planes = planes[(planes[:, 3] != 0) & (np.all(sides > 0, axis=0) | np.all(sides < 0, axis=0))]
+    planes = planes[(planes[:, 3] != 0) & quasi_affine(planes, points)]
     if not len(planes):
         return np.empty((0, problem.num_params))
     try:
@@ -515,14 +515,16 @@ def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarr
     return float(np.sqrt(fit.fun / 4))
 
 
-def quasi_affine(plane: np.ndarray, points: np.ndarray) -> bool:
+def quasi_affine(plane: np.ndarray, points: np.ndarray) -> bool | np.ndarray:
     """True if `plane` `(4,)` has all consistently signed `(K, 4)` points on one side.
 
     The plane at infinity never separates points seen in front of the cameras (nor cuts
-    through them), so a candidate that does is no plane at infinity.
+    through them), so a candidate that does is no plane at infinity. For `(P, 4)` planes,
+    `(P,)` booleans.
     """
-    sides = points @ plane
-    return bool(np.all(sides > 0) or np.all(sides < 0))
+    sides = points @ np.asarray(plane).T  # (K,) or (K, P)
+    one_side = np.all(sides > 0, axis=0) | np.all(sides < 0, axis=0)
+    return bool(one_side) if np.ndim(plane) == 1 else one_side
 
 
 def screen_candidates(
