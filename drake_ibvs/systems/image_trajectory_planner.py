@@ -63,6 +63,9 @@ _EXPLORATION_USES = ("extra_poses", "calibration")
 #: Extra poses beyond the six most distinct exploration views cost planning time and, in the
 #: paper's scenarios, accuracy (benchmarks/README.md, "simulation.py"); the rest serve F.
 DEFAULT_MAX_EXTRA_POSES = 6
+# Relative tolerance (of the period) on "t >= plan_time": periodic event times k T are computed
+# in floating point and may land a few ulps on either side of plan_time.
+_TIME_TOLERANCE = 1e-6
 
 
 def _most_distinct(initial: np.ndarray, views: list[np.ndarray], count: int | None) -> list[int]:
@@ -82,9 +85,6 @@ def _most_distinct(initial: np.ndarray, views: list[np.ndarray], count: int | No
         nearest = np.minimum(nearest, np.linalg.norm(flat - flat[index], axis=1))
         nearest[chosen] = -np.inf
     return sorted(chosen)
-# Relative tolerance (of the period) on "t >= plan_time": periodic event times k T are computed
-# in floating point and may land a few ulps on either side of plan_time.
-_TIME_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -314,17 +314,14 @@ class ImageTrajectoryPlanner(LeafSystem):
         """Run the planner on an initial image (4M,) and exploration views (K, 2, M, 2)."""
         m = self._num_points
         stereo = [np.asarray(v, dtype=np.float64).reshape(2, m, 2) for v in exploration_views]
-        extra: list[np.ndarray] = []
-        calibration = self._calibration
-        if stereo and self._exploration_as == "extra_poses":
+        keep = []
+        if self._exploration_as == "extra_poses":
             keep = _most_distinct(initial, stereo, self._max_extra_poses)
-            extra = [stereo[i] for i in keep]
-            rest = [view for i, view in enumerate(stereo) if i not in keep]
-            if rest:  # for F only
-                parts = ([] if calibration is None else [calibration]) + rest
-                calibration = np.concatenate(parts, axis=1)
-        elif stereo:
-            parts = ([] if calibration is None else [calibration]) + stereo
+        extra = [stereo[i] for i in keep]
+        for_f = [view for i, view in enumerate(stereo) if i not in keep]
+        calibration = self._calibration
+        if for_f:
+            parts = ([] if calibration is None else [calibration]) + for_f
             calibration = np.concatenate(parts, axis=1)
         return plan_trajectory(
             np.asarray(initial, dtype=np.float64).reshape(2, m, 2),
