@@ -43,6 +43,8 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from drake_ibvs.diagram.scenario import TRUE_JACOBIANS  # noqa: E402
+
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "simulation.json"
 FAILURES = Path("/tmp/planner_failures")
 CASES = ("paper-case1", "paper-case2")
@@ -50,8 +52,8 @@ FEATURES = ("projected", "rendered")
 JOINT_ERROR_TARGET = 0.02
 TARGET_RTF = {"projected": 50.0, "rendered": 5.0}
 TARGET_RATIO = 2.0
-# The direct baseline with the ground-truth J at the current q, at the goal, and their mean.
-DIRECT_JACOBIANS = ("true", "true-desired", "true-mean")
+# The direct baseline with each ground-truth J: at the current q, at the goal, their mean.
+DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -60,7 +62,7 @@ DIRECT_JACOBIANS = ("true", "true-desired", "true-mean")
 def _configs(scenario_jacobian: str) -> list[tuple[str, str]]:
     """(reference, jacobian) pairs of the matrix."""
     out = [("planned", "broyden")]
-    if scenario_jacobian not in ("broyden", "true"):
+    if scenario_jacobian != "broyden" and scenario_jacobian not in TRUE_JACOBIANS:
         out.append(("planned", scenario_jacobian))
     out.extend(("direct", jacobian) for jacobian in DIRECT_JACOBIANS)
     return out
