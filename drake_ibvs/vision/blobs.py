@@ -102,29 +102,28 @@ def detect_colored_blobs(
         )
     tol = min(30.0, 0.5 * min_sep) if max_hue_distance is None else float(max_hue_distance)
 
-    rgb = np.ascontiguousarray(img[:, :, :3]).astype(np.float32) * np.float32(1.0 / 255.0)
-    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
-    candidate = (hsv[:, :, 1] >= min_saturation) & (hsv[:, :, 2] >= min_value)
-    rows, cols = np.nonzero(candidate)
-    d = _circular_hue_distance(hsv[rows, cols, 0][:, None], ref[None, :])  # (P, M)
-    nearest = np.argmin(d, axis=1)
-    keep = d[np.arange(nearest.size), nearest] <= tol
-    rows, cols, nearest = rows[keep], cols[keep], nearest[keep]
+    # 8-bit HSV with the hue over the full byte (256 codes per turn): a quarter of the cost of
+    # the float conversion, and every pixel is classified by a 256-entry table.
+    rgb = cv2.cvtColor(img, cv2.COLOR_RGBA2RGB) if img.shape[2] == 4 else img
+    hue, sat, val = cv2.split(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2HSV_FULL))
+    code_hues = np.arange(256) * (360.0 / 256.0)
+    d = _circular_hue_distance(code_hues[:, None], ref[None, :])  # (256, M)
+    hue_class = np.where(d.min(axis=1) <= tol, d.argmin(axis=1), m).astype(np.uint8)
+    labels_by_colour = cv2.LUT(hue, hue_class)
+    dull = (sat < round(255 * min_saturation)) | (val < round(255 * min_value))
+    labels_by_colour[dull] = m
 
     centroids = np.full((m, 2), np.nan)
     found = np.zeros(m, dtype=bool)
-    height, width = img.shape[:2]
     for k in range(m):
-        sel = nearest == k
-        if np.count_nonzero(sel) < min_area:
+        colour_mask = (labels_by_colour == k).view(np.uint8)
+        if cv2.countNonZero(colour_mask) < min_area:
             continue
         # Label only the bounding box of this colour's pixels (every component of the colour
         # lies in it, so the result is that of the whole image; an LED covers ~100 of the
-        # image's 9e4 pixels, and labelling the whole image five times dominated the cost).
-        r, c = rows[sel], cols[sel]
-        r0, c0 = int(r.min()), int(c.min())
-        mask = np.zeros((int(r.max()) - r0 + 1, int(c.max()) - c0 + 1), dtype=np.uint8)
-        mask[r - r0, c - c0] = 1
+        # image's 9e4 pixels).
+        c0, r0, w, h = cv2.boundingRect(colour_mask)
+        mask = colour_mask[r0 : r0 + h, c0 : c0 + w]
         _, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
         areas = stats[1:, cv2.CC_STAT_AREA]
         j = 1 + int(np.argmax(areas))
