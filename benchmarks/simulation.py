@@ -5,13 +5,14 @@ Usage::
     python benchmarks/simulation.py                  # acceptance matrix + timing -> JSON + table
     python benchmarks/simulation.py --features projected --skip-timing
     python benchmarks/simulation.py --seeds 0 1 2 3 4 --jobs 2 --output /tmp/sim.json
+    xvfb-run -a python benchmarks/simulation.py --renderers vtk gl   # RenderEngineGl too
 
 (a) Acceptance matrix: paper-case1 and paper-case2 x {planned + broyden, planned + the
 scenario's Jacobian (rls), direct + each ground-truth J (true, true-desired, true-mean)} x
-features {projected, rendered}, each run to convergence, field-of-view exit or the scenario's
-duration with ``simulate``; the summary keys, the stop reason and, for planned runs, the
-planner's latency and the error of its views against the ground truth (DESIGN.md §2, from
-the model: analysis only).
+features {projected, rendered with each of --renderers}, each run to convergence,
+field-of-view exit or the scenario's duration with ``simulate``; the summary keys, the stop
+reason and, for planned runs, the planner's latency and the error of its views against the
+ground truth (DESIGN.md §2, from the model: analysis only).
 (b) Speed: paper-case1, projected and rendered features: the real-time factor end to end (the
 acceptance run, planning included) and in steady state (simulated time per CPU second over
 windows after the plan), against the bare plant (the same MultibodyPlant + SceneGraph + work
@@ -43,7 +44,7 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from drake_ibvs.diagram.scenario import TRUE_JACOBIANS  # noqa: E402
+from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS  # noqa: E402
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "simulation.json"
 FAILURES = Path("/tmp/planner_failures")
@@ -59,6 +60,18 @@ DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 # --------------------------------------------------------------------------- helpers
 
 
+def _modes(features: list[str], renderers: list[str]) -> list[tuple[str, str | None]]:
+    """(features, renderer) pairs: projected features have no renderer."""
+    out: list[tuple[str, str | None]] = []
+    for f in features:
+        out.extend([(f, None)] if f == "projected" else [(f, r) for r in renderers])
+    return out
+
+
+def _label(features: str, renderer: str | None) -> str:
+    return features if renderer is None else f"{features}/{renderer}"
+
+
 def _configs(scenario_jacobian: str) -> list[tuple[str, str]]:
     """(reference, jacobian) pairs of the matrix."""
     out = [("planned", "broyden")]
@@ -72,7 +85,9 @@ def _stereo_json(a: np.ndarray) -> dict:
     return {"left": np.asarray(a[0]).tolist(), "right": np.asarray(a[1]).tolist()}
 
 
-def planner_replay(scenario, features: str, jacobian: str, seed: int) -> dict[str, Any]:
+def planner_replay(
+    scenario, features: str, renderer: str | None, jacobian: str, seed: int
+) -> dict[str, Any]:
     """Re-run the loop to just before the plan; return the planner's exact inputs and the
     ground-truth views (analysis only), plus the planning latency on those inputs."""
     from pydrake.systems.analysis import Simulator
@@ -81,7 +96,12 @@ def planner_replay(scenario, features: str, jacobian: str, seed: int) -> dict[st
     from drake_ibvs.diagram.builder import build_diagram
 
     diagram, h = build_diagram(
-        scenario, features=features, reference="planned", jacobian=jacobian, seed=seed
+        scenario,
+        features=features,
+        renderer=renderer,
+        reference="planned",
+        jacobian=jacobian,
+        seed=seed,
     )
     simulator = Simulator(diagram)
     simulator.Initialize()
@@ -140,36 +160,43 @@ def planner_replay(scenario, features: str, jacobian: str, seed: int) -> dict[st
     return out
 
 
-def run_case(args: tuple[str, str, str, str, int]) -> dict[str, Any]:
+def run_case(args: tuple[str, str, str | None, str, str, int]) -> dict[str, Any]:
     """One acceptance run (picklable for multiprocessing)."""
     from drake_ibvs.diagram.scenario import load_scenario
     from drake_ibvs.diagram.simulate import simulate
 
-    name, features, reference, jacobian, seed = args
+    name, features, renderer, reference, jacobian, seed = args
     scenario = load_scenario(name)
     row: dict[str, Any] = {
         "scenario": name,
         "features": features,
+        "renderer": renderer,
         "reference": reference,
         "jacobian": jacobian,
         "seed": seed,
     }
     try:
         summary = simulate(
-            scenario, features=features, reference=reference, jacobian=jacobian, seed=seed
+            scenario,
+            features=features,
+            renderer=renderer,
+            reference=reference,
+            jacobian=jacobian,
+            seed=seed,
         )
         row["summary"] = summary.to_dict()
         row["details"] = summary.details
     except Exception as error:  # noqa: BLE001 - a failed run is a result
         row["error"] = f"{type(error).__name__}: {error}"
     if reference == "planned":
-        replay = planner_replay(scenario, features, jacobian, seed)
+        replay = planner_replay(scenario, features, renderer, jacobian, seed)
         row["planner"] = {k: v for k, v in replay.items() if k != "inputs"}
         failed = "error" in row or not row["summary"]["converged"]
         bad_plan = replay.get("view_error_mean_px", np.inf) > 10.0
         if failed or bad_plan or "error" in replay:
             FAILURES.mkdir(parents=True, exist_ok=True)
-            path = FAILURES / f"{name}_{features}_{jacobian}_seed{seed}.json"
+            mode = _label(features, renderer).replace("/", "_")
+            path = FAILURES / f"{name}_{mode}_{jacobian}_seed{seed}.json"
             path.write_text(json.dumps(replay["inputs"], indent=1) + "\n")
             row["planner"]["inputs_saved_to"] = str(path)
     return row
@@ -194,11 +221,16 @@ def _targets(rows: list[dict]) -> list[dict]:
             and (jac is None or r["jacobian"] == jac)
         ]
 
-    for features in FEATURES:
-        sel = [r for r in rows if r["features"] == features and "summary" in r]
+    for features, renderer in sorted({(r["features"], r.get("renderer")) for r in rows}, key=str):
+        sel = [
+            r
+            for r in rows
+            if (r["features"], r.get("renderer")) == (features, renderer) and "summary" in r
+        ]
+        mode = _label(features, renderer)
         for jac in sorted({r["jacobian"] for r in sel if r["reference"] == "planned"}):
             add(
-                f"{features}: paper-case1 planned+{jac}: converged, no fov_exit, "
+                f"{mode}: paper-case1 planned+{jac}: converged, no fov_exit, "
                 f"joint error <= {JOINT_ERROR_TARGET} rad",
                 pick(sel, "paper-case1", "planned", jac),
                 lambda s: (
@@ -208,18 +240,18 @@ def _targets(rows: list[dict]) -> list[dict]:
                 ),
             )
             add(
-                f"{features}: paper-case2 planned+{jac}: converged",
+                f"{mode}: paper-case2 planned+{jac}: converged",
                 pick(sel, "paper-case2", "planned", jac),
                 lambda s: s["converged"],
             )
         for jac in DIRECT_JACOBIANS:
             add(
-                f"{features}: paper-case1 direct+{jac}: fov_exit",
+                f"{mode}: paper-case1 direct+{jac}: fov_exit",
                 pick(sel, "paper-case1", "direct", jac),
                 lambda s: s["fov_exit"],
             )
             add(
-                f"{features}: paper-case2 direct+{jac}: not converged",
+                f"{mode}: paper-case2 direct+{jac}: not converged",
                 pick(sel, "paper-case2", "direct", jac),
                 lambda s: not s["converged"],
             )
@@ -339,7 +371,9 @@ class _Breakdown:
         return wrapped
 
 
-def timing(name: str, features: str, window: float, reps: int) -> dict[str, Any]:
+def timing(
+    name: str, features: str, renderer: str | None, window: float, reps: int
+) -> dict[str, Any]:
     """Steady-state cost of the diagram after the plan vs the bare plant (module docstring)."""
     from pydrake.systems.analysis import Simulator
 
@@ -347,7 +381,7 @@ def timing(name: str, features: str, window: float, reps: int) -> dict[str, Any]
     from drake_ibvs.diagram.scenario import load_scenario
 
     scenario = load_scenario(name)
-    diagram, h = build_diagram(scenario, features=features)
+    diagram, h = build_diagram(scenario, features=features, renderer=renderer)
     simulator = Simulator(diagram)
     simulator.Initialize()
     simulator.AdvanceTo(h.planner.plan_time + 2 * scenario.camera_period)  # planned
@@ -362,7 +396,7 @@ def timing(name: str, features: str, window: float, reps: int) -> dict[str, Any]
     bare_wall = min(before["wall_s_per_sim_s"], after["wall_s_per_sim_s"])
     # Where the time goes: the Python callbacks (exclusive), on a second, instrumented run.
     with _Breakdown() as breakdown:
-        d2, h2 = build_diagram(scenario, features=features)
+        d2, h2 = build_diagram(scenario, features=features, renderer=renderer)
         sim2 = Simulator(d2)
         sim2.Initialize()
         sim2.AdvanceTo(h2.planner.plan_time + 2 * scenario.camera_period)
@@ -375,6 +409,7 @@ def timing(name: str, features: str, window: float, reps: int) -> dict[str, Any]
     return {
         "scenario": name,
         "features": features,
+        "renderer": renderer,
         "python_callbacks_ms_per_sim_s": python_ms,
         "python_callbacks_total_ms_per_sim_s": sum(python_ms.values()),
         "instrumented_total_ms_per_sim_s": 1000 * cpu,
@@ -406,7 +441,7 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
 
 def print_table(result: dict) -> None:
     header = (
-        f"{'scenario':12} {'features':9} {'reference':9} {'J':12} {'seed':>4} {'conv':>4} "
+        f"{'scenario':12} {'features':12} {'reference':9} {'J':12} {'seed':>4} {'conv':>4} "
         f"{'fov':>4} {'img px':>7} {'q rad':>7} {'dev mm':>7} {'sim s':>6} {'wall s':>7} "
         f"{'stop':9} {'plan px':>8} {'plan s':>7}"
     )
@@ -417,13 +452,14 @@ def print_table(result: dict) -> None:
         p = r.get("planner", {})
         if s is None:
             print(
-                f"{r['scenario']:12} {r['features']:9} {r['reference']:9} {r['jacobian']:12} "
-                f"{r['seed']:>4} ERROR {r['error'][:90]}"
+                f"{r['scenario']:12} {_label(r['features'], r.get('renderer')):12} "
+                f"{r['reference']:9} {r['jacobian']:12} {r['seed']:>4} ERROR {r['error'][:90]}"
             )
             continue
         print(
-            f"{r['scenario']:12} {r['features']:9} {r['reference']:9} {r['jacobian']:12} "
-            f"{r['seed']:>4} {_fmt(s['converged']):>4} {_fmt(s['fov_exit']):>4} "
+            f"{r['scenario']:12} {_label(r['features'], r.get('renderer')):12} "
+            f"{r['reference']:9} {r['jacobian']:12} {r['seed']:>4} "
+            f"{_fmt(s['converged']):>4} {_fmt(s['fov_exit']):>4} "
             f"{_fmt(s['final_image_error_px'], '.2f'):>7} "
             f"{_fmt(s['final_joint_error_rad'], '.3f'):>7} "
             f"{_fmt(s['max_path_deviation_mm'], '.1f'):>7} {_fmt(s['sim_time_s'], '.1f'):>6} "
@@ -434,12 +470,13 @@ def print_table(result: dict) -> None:
     if result.get("timing"):
         print()
         print(
-            f"{'features':9} {'end-to-end RTF':>14} {'steady RTF':>10} {'ms/sim s':>9} "
+            f"{'features':12} {'end-to-end RTF':>14} {'steady RTF':>10} {'ms/sim s':>9} "
             f"{'bare ms/s':>9} {'servo ms/s':>10} {'ratio bare':>10} {'ratio servo':>11}"
         )
         for t in result["timing"]:
             print(
-                f"{t['features']:9} {_fmt(t.get('end_to_end_rtf'), '.1f'):>14} "
+                f"{_label(t['features'], t.get('renderer')):12} "
+                f"{_fmt(t.get('end_to_end_rtf'), '.1f'):>14} "
                 f"{t['steady_rtf_cpu']:>10.1f} {1000 * t['diagram']['cpu_s_per_sim_s']:>9.1f} "
                 f"{1000 * t['bare_plant']['cpu_s_per_sim_s']:>9.1f} "
                 f"{1000 * t['plant_with_servo_holding']['cpu_s_per_sim_s']:>10.1f} "
@@ -453,7 +490,8 @@ def print_table(result: dict) -> None:
             if v > 0
         )
         print(
-            f"{t['features']}: Python callbacks {t['python_callbacks_total_ms_per_sim_s']:.1f} "
+            f"{_label(t['features'], t.get('renderer'))}: Python callbacks "
+            f"{t['python_callbacks_total_ms_per_sim_s']:.1f} "
             f"of {t['instrumented_total_ms_per_sim_s']:.1f} ms CPU per sim s ({parts})"
         )
     print()
@@ -479,6 +517,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenarios", nargs="+", default=list(CASES))
     parser.add_argument("--features", nargs="+", default=list(FEATURES), choices=FEATURES)
+    parser.add_argument(
+        "--renderers",
+        nargs="+",
+        default=["vtk"],
+        choices=RENDERERS,
+        help="render engines of the rendered runs (gl needs an X display: xvfb-run -a)",
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--jobs", type=int, default=1, help="parallel acceptance runs")
     parser.add_argument("--skip-timing", action="store_true")
@@ -495,12 +540,12 @@ def main(argv: list[str] | None = None) -> int:
     jobs = []
     for name in args.scenarios:
         scenario_jacobian = load_scenario(name).jacobian
-        for features in args.features:
+        for features, renderer in _modes(args.features, args.renderers):
             for reference, jacobian in _configs(scenario_jacobian):
                 # Rendered features carry no random noise: one seed is enough.
                 seeds = args.seeds if features == "projected" else args.seeds[:1]
                 for seed in seeds:
-                    jobs.append((name, features, reference, jacobian, seed))
+                    jobs.append((name, features, renderer, reference, jacobian, seed))
     print(f"{len(jobs)} acceptance runs ...", file=sys.stderr, flush=True)
     if args.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
@@ -517,16 +562,17 @@ def main(argv: list[str] | None = None) -> int:
 
     timings = []
     if not args.skip_timing:
-        for features in args.features:
-            print(f"timing {features} ...", file=sys.stderr, flush=True)
+        for features, renderer in _modes(args.features, args.renderers):
+            print(f"timing {_label(features, renderer)} ...", file=sys.stderr, flush=True)
             window = args.window if features == "projected" else min(args.window, 2.0)
             reps = args.repeats if features == "projected" else min(args.repeats, 2)
-            t = timing("paper-case1", features, window, reps)
+            t = timing("paper-case1", features, renderer, window, reps)
             e2e = [
                 r
                 for r in rows
                 if r["scenario"] == "paper-case1"
                 and r["features"] == features
+                and r["renderer"] == renderer
                 and r["reference"] == "planned"
                 and r["seed"] == args.seeds[0]
                 and "summary" in r
@@ -540,18 +586,20 @@ def main(argv: list[str] | None = None) -> int:
 
     targets = _targets(rows)
     for t in timings:
-        f = t["features"]
+        f, label = t["features"], _label(t["features"], t["renderer"])
         if "end_to_end_rtf" in t:
             targets.append(
                 {
-                    "target": f"{f}: paper-case1 end-to-end real-time factor >= {TARGET_RTF[f]:g}",
+                    "target": f"{label}: paper-case1 end-to-end real-time factor "
+                    f">= {TARGET_RTF[f]:g}",
                     "pass": t["end_to_end_rtf"] >= TARGET_RTF[f],
                     "value": t["end_to_end_rtf"],
                 }
             )
         targets.append(
             {
-                "target": f"{f}: paper-case1 steady-state real-time factor >= {TARGET_RTF[f]:g}",
+                "target": f"{label}: paper-case1 steady-state real-time factor "
+                f">= {TARGET_RTF[f]:g}",
                 "pass": t["steady_rtf_cpu"] >= TARGET_RTF[f],
                 "value": t["steady_rtf_cpu"],
             }

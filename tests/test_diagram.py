@@ -7,6 +7,9 @@ are in ``benchmarks/simulation.py``; these check the wiring on short runs.
 import argparse
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -157,8 +160,12 @@ def test_feature_leaving_the_image_stops_the_run(case1, tmp_path):
     assert summary.details["stop_reason"] == "duration"
 
 
-def test_rendered_features_see_the_leds_where_the_model_projects_them(case1):
-    diagram, handles = build_diagram(case1, features="rendered")
+@pytest.mark.parametrize("renderer", ["vtk", "gl"])
+def test_rendered_features_see_the_leds_where_the_model_projects_them(case1, renderer, request):
+    if renderer == "gl":
+        request.getfixturevalue("x_display")
+    diagram, handles = build_diagram(case1, features="rendered", renderer=renderer)
+    assert handles.scenario.features.renderer == renderer
     assert handles.sensors is not None
     assert diagram.HasOutputPort("left_image") and diagram.HasOutputPort("right_image")
     simulator = Simulator(diagram)
@@ -180,6 +187,8 @@ def test_rendered_features_see_the_leds_where_the_model_projects_them(case1):
 def test_build_rejects_bad_options(case1):
     with pytest.raises(DrakeIbvsError, match="jacobian"):
         build_diagram(case1, jacobian="exact")
+    with pytest.raises(DrakeIbvsError, match="renderer"):
+        build_diagram(case1, features="rendered", renderer="ogre")
     with pytest.raises(DrakeIbvsError, match="rendered"):
         build_diagram(case1, features="rendered", ignore_image_bounds=True)
 
@@ -196,6 +205,18 @@ def test_command_unknown_scenario_is_a_clear_error(capsys):
     assert out == ""
     assert "no-such-scenario" in err and "paper-case1" in err
     assert "Traceback" not in err
+
+
+def test_command_gl_renderer_without_a_display_is_a_clear_error():
+    """In a fresh process (a GL context made earlier in this one would outlive DISPLAY)."""
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    argv = ["simulate", "paper-case1", "--features", "rendered", "--renderer", "gl"]
+    result = subprocess.run(
+        [sys.executable, "-m", "drake_ibvs.cli", *argv], env=env, capture_output=True, text=True
+    )
+    assert result.returncode == 2 and result.stdout == ""
+    assert "X display" in result.stderr and "xvfb-run" in result.stderr
+    assert "Traceback" not in result.stderr
 
 
 def test_command_bad_yaml_key_is_a_clear_error(tmp_path, capsys):

@@ -13,9 +13,11 @@ from pydrake.geometry import (
     DepthRenderCamera,
     GeometryInstance,
     MakePhongIllustrationProperties,
+    MakeRenderEngineGl,
     MakeRenderEngineVtk,
     PerceptionProperties,
     RenderCameraCore,
+    RenderEngineGlParams,
     RenderEngineVtkParams,
     RenderLabel,
     Rgba,
@@ -111,11 +113,17 @@ def _add_box(sg: SceneGraph, source, name: str, X_WB: RigidTransform, size, rgba
     sg.RegisterAnchoredGeometry(source, gi)
 
 
-def test_rendered_features_agree_with_projection() -> None:
-    """Drake's VTK renderer vs PinholeCamera.project: the pixel-convention check."""
+@pytest.mark.parametrize("renderer", ["vtk", "gl"])
+def test_rendered_features_agree_with_projection(renderer: str, request) -> None:
+    """Drake's renderers vs PinholeCamera.project: the pixel-convention check."""
+    if renderer == "gl":
+        request.getfixturevalue("x_display")
+        engine = MakeRenderEngineGl(RenderEngineGlParams())
+    else:
+        engine = MakeRenderEngineVtk(RenderEngineVtkParams())
     builder = DiagramBuilder()
     sg = builder.AddSystem(SceneGraph())
-    sg.AddRenderer("renderer", MakeRenderEngineVtk(RenderEngineVtkParams()))
+    sg.AddRenderer("renderer", engine)
     source = sg.RegisterSource("scene")
     leds_W = np.array(
         [

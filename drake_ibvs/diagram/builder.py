@@ -58,10 +58,12 @@ import numpy as np
 from pydrake.geometry import (
     Box,
     Cylinder,
+    MakeRenderEngineGl,
     MakeRenderEngineVtk,
     Meshcat,
     MeshcatVisualizer,
     MeshcatVisualizerParams,
+    RenderEngineGlParams,
     RenderEngineVtkParams,
     Rgba,
     SceneGraph,
@@ -84,7 +86,7 @@ from pydrake.systems.sensors import RgbdSensor
 
 from drake_ibvs.control.exploration import ExplorationSchedule
 from drake_ibvs.diagram.robot import DEFAULT_CAMERAS, LED_COLORS, RobotModel, add_robot
-from drake_ibvs.diagram.scenario import TRUE_JACOBIANS, Scenario
+from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS, Scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
@@ -96,6 +98,7 @@ from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
 
 __all__ = [
     "DiagramHandles",
+    "add_renderer",
     "build_diagram",
     "goal_features",
     "led_offsets",
@@ -103,7 +106,7 @@ __all__ = [
     "scenario_cameras",
 ]
 
-_RENDERER = "drake_ibvs_vtk"
+_RENDERER = "drake_ibvs"
 _NUM_JOINTS = 6
 
 
@@ -166,6 +169,7 @@ def resolve_scenario(
     scenario: Scenario,
     *,
     features: str | None = None,
+    renderer: str | None = None,
     reference: str | None = None,
     jacobian: str | None = None,
     seed: int | None = None,
@@ -180,6 +184,8 @@ def resolve_scenario(
     feature_cfg = dataclasses.replace(scenario.features)
     if features is not None:
         feature_cfg.source = features
+    if renderer is not None:
+        feature_cfg.renderer = renderer
     if seed is not None:
         if int(seed) != seed or seed < 0:
             raise DrakeIbvsError(f"--seed must be a non-negative integer, got {seed}.")
@@ -259,6 +265,32 @@ def goal_features(
     return s
 
 
+def add_renderer(scene_graph: SceneGraph, renderer: str) -> str:
+    """Add the render engine of rendered features to ``scene_graph``; return its name.
+
+    Args:
+        renderer: "vtk" (``RenderEngineVtk``) or "gl" (``RenderEngineGl``, needs an X display).
+
+    Raises:
+        DrakeIbvsError: an unknown renderer, or "gl" without a display it can open.
+    """
+    if renderer == "vtk":
+        engine = MakeRenderEngineVtk(RenderEngineVtkParams())
+    elif renderer == "gl":
+        try:
+            engine = MakeRenderEngineGl(RenderEngineGlParams())
+        except RuntimeError as error:
+            raise DrakeIbvsError(
+                f"the gl renderer (RenderEngineGl) cannot start: {error} Run under an X display "
+                "(on a headless machine: xvfb-run -a drake-ibvs simulate ...) or use the vtk "
+                "renderer (--renderer vtk)."
+            ) from None
+    else:
+        raise DrakeIbvsError(f"renderer must be one of {RENDERERS}, got {renderer!r}.")
+    scene_graph.AddRenderer(_RENDERER, engine)
+    return _RENDERER
+
+
 def _rendered_goal_features(
     scenario: Scenario, cameras: tuple[PinholeCamera, PinholeCamera]
 ) -> np.ndarray:
@@ -267,7 +299,7 @@ def _rendered_goal_features(
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robot = add_robot(plant)
     plant.Finalize()
-    scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    add_renderer(scene_graph, scenario.features.renderer)
     sensors = [
         builder.AddSystem(make_rgbd_sensor(cam, scene_graph.world_frame_id(), _RENDERER))
         for cam in cameras
@@ -344,6 +376,7 @@ def build_diagram(
     scenario: Scenario,
     *,
     features: str | None = None,
+    renderer: str | None = None,
     reference: str | None = None,
     jacobian: str | None = None,
     seed: int | None = None,
@@ -356,6 +389,7 @@ def build_diagram(
     Args:
         scenario: the task (``load_scenario``).
         features: "projected" | "rendered" (None: the scenario's).
+        renderer: "vtk" | "gl", the render engine of rendered features (None: the scenario's).
         reference: "planned" | "direct" (None: the scenario's).
         jacobian: "broyden" | "rls" | "true" | "true-desired" | "true-mean" (None: the
             scenario's).
@@ -374,6 +408,7 @@ def build_diagram(
     scenario = resolve_scenario(
         scenario,
         features=features,
+        renderer=renderer,
         reference=reference,
         jacobian=jacobian,
         seed=seed,
@@ -429,7 +464,7 @@ def build_diagram(
             plant.get_body_poses_output_port(), feature_system.GetInputPort("body_poses")
         )
     else:
-        scene_graph.AddRenderer(_RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+        add_renderer(scene_graph, scenario.features.renderer)
         left = builder.AddNamedSystem(
             "left_camera", make_rgbd_sensor(cameras[0], scene_graph.world_frame_id(), _RENDERER)
         )

@@ -51,6 +51,7 @@ __all__ = [
 ]
 
 _FEATURE_SOURCES = ("projected", "rendered")
+RENDERERS = ("vtk", "gl")
 #: The ground-truth Jacobian baselines and where each takes J (``TrueImageJacobian``'s ``at``).
 TRUE_JACOBIANS = {"true": "current", "true-desired": "desired", "true-mean": "mean"}
 _JACOBIANS = ("broyden", "rls", *TRUE_JACOBIANS)
@@ -87,7 +88,10 @@ class FeatureConfig:
 
     Attributes:
         source: "projected" (the paper's pinhole model) or "rendered" (two ``RgbdSensor`` s
-            with ``RenderEngineVtk`` and colour-blob extraction).
+            and colour-blob extraction).
+        renderer: the render engine of rendered features: "vtk" (``RenderEngineVtk``, runs
+            headless) or "gl" (``RenderEngineGl``, about twice as fast on a software OpenGL,
+            but needs an X display; ``xvfb-run`` gives one to a headless machine).
         noise_px: bound a of the uniform noise U[-a, a] (px; projected only; the paper: 3).
         seed: noise seed (projected only).
         respect_image_bounds: points outside the image are not measured (real cameras); False
@@ -96,6 +100,7 @@ class FeatureConfig:
     """
 
     source: str = "projected"
+    renderer: str = "vtk"
     noise_px: float = 3.0
     seed: int = 0
     respect_image_bounds: bool = True
@@ -271,6 +276,7 @@ class Scenario:
         choices = (
             ("jacobian", self.jacobian, _JACOBIANS),
             ("features.source", self.features.source, _FEATURE_SOURCES),
+            ("features.renderer", self.features.renderer, RENDERERS),
             ("planner.reference", self.planner.reference, _REFERENCES),
             ("planner.exploration_views_as", self.planner.exploration_views_as, _EXPLORATION_USES),
         )

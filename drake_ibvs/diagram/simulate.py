@@ -222,6 +222,7 @@ def simulate(
     scenario: Scenario | str | Path,
     *,
     features: str | None = None,
+    renderer: str | None = None,
     reference: str | None = None,
     jacobian: str | None = None,
     seed: int | None = None,
@@ -236,7 +237,8 @@ def simulate(
 
     Args:
         scenario: a :class:`Scenario`, a built-in name or a YAML path.
-        features, reference, jacobian, seed, noise_px, ignore_image_bounds: build options
+        features, renderer, reference, jacobian, seed, noise_px, ignore_image_bounds: build
+            options
             (:func:`drake_ibvs.diagram.builder.build_diagram`; None = the scenario's).
         duration: simulated time limit (s), overriding the scenario's.
         output_dir: write summary.json, details.json, image_tracks_left/right.png,
@@ -268,6 +270,7 @@ def simulate(
     diagram, handles = build_diagram(
         scenario,
         features=features,
+        renderer=renderer,
         reference=reference,
         jacobian=jacobian,
         seed=seed,
@@ -346,6 +349,7 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
     details = {
         "scenario": sc.name,
         "features": sc.features.source,
+        "renderer": sc.features.renderer if sc.features.source == "rendered" else None,
         "reference": sc.planner.reference,
         "jacobian": sc.jacobian,
         "noise_px": sc.features.noise_px,

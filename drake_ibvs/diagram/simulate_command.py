@@ -12,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from drake_ibvs.diagram.scenario import TRUE_JACOBIANS
+from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 __all__ = ["add_arguments", "run"]
@@ -46,6 +46,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="rendered: RgbdSensor images + blob extraction; projected: the paper's pinhole "
         "model with rounding and noise (default: the scenario's)",
+    )
+    parser.add_argument(
+        "--renderer",
+        choices=RENDERERS,
+        default=None,
+        help="render engine of rendered features: vtk (RenderEngineVtk, headless) or gl "
+        "(RenderEngineGl, faster, needs an X display: xvfb-run -a) (default: the scenario's, "
+        "vtk)",
     )
     parser.add_argument("--seed", type=int, default=None, help="noise seed (default: scenario's)")
     parser.add_argument(
@@ -105,6 +113,7 @@ def _run(args: argparse.Namespace) -> int:
     summary = simulate(
         scenario,
         features=args.features,
+        renderer=args.renderer,
         reference=args.reference,
         jacobian=args.jacobian,
         seed=args.seed,
