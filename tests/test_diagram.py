@@ -250,3 +250,31 @@ def test_command_prints_the_summary_json(tmp_path, capsys):
     assert summary["sim_time_s"] == pytest.approx(0.5) and summary["converged"] is False
     assert json.loads(target.read_text()) == summary
     assert "paper-case2" in err and "not converged" in err
+
+
+def test_command_controller_options_fast_servo_direct_ibvs_leaves_the_image(capsys):
+    """Figs. 7a/8a: plain IBVS with the exact J stays in view with the scenario's servo (gain
+    2, joint-velocity limits) and leaves the image with a fast one (gain 4, no limits)."""
+    direct = ["paper-case1", "--reference", "direct", "--jacobian", "true", "--noise", "0"]
+    assert simulate_command.run(_parse(direct)) == 0
+    default = json.loads(capsys.readouterr().out)
+    assert default["converged"] and not default["fov_exit"]
+    fast = [*direct, "--gain", "4", "--max-joint-velocity", "none"]
+    assert simulate_command.run(_parse(fast)) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["fov_exit"] and not summary["converged"]
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--gain", "12"], "gain * camera_period must be < 1"),
+        (["--gain", "-1"], "gain must be > 0"),
+        (["--max-joint-velocity", "1", "2"], "6 positive limits"),
+        (["--max-joint-velocity", "fast"], "six numbers"),
+    ],
+)
+def test_command_bad_controller_options_are_clear_errors(option, message, capsys):
+    assert simulate_command.run(_parse(["paper-case1", *option])) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err

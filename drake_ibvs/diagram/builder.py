@@ -549,7 +549,7 @@ def build_diagram(
             gain=ctrl.gain,
             period=period,
             feedforward=ctrl.feedforward,
-            max_joint_velocity=ctrl.max_joint_velocity,
+            max_joint_velocity=ctrl.max_joint_velocity or None,
             exploration=schedule,
             damping=ctrl.damping,
             num_joints=n,

@@ -133,7 +133,7 @@ class ControllerConfig:
     Attributes:
         gain: lambda (1/s); lambda * camera_period < 1.
         feedforward: add J^+ ds*/dt.
-        max_joint_velocity: per-joint limits (rad/s), uniform scaling.
+        max_joint_velocity: per-joint limits (rad/s), uniform scaling; [] for none.
         damping: mu (px/rad) of the damped least-squares pseudo-inverse.
     """
 
@@ -301,6 +301,23 @@ class Scenario:
         for key, value in positive:
             if not (np.isfinite(value) and value > 0):
                 raise DrakeIbvsError(f"scenario {self.name!r}: {key} must be > 0, got {value}.")
+        limits = np.asarray(self.controller.max_joint_velocity, dtype=float)
+        if limits.size not in (0, 6) or not np.all(np.isfinite(limits) & (limits > 0)):
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: controller.max_joint_velocity must be 6 positive "
+                f"limits (rad/s), or [] for none, got {self.controller.max_joint_velocity}."
+            )
+        if not (np.isfinite(self.controller.gain) and self.controller.gain > 0):
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: controller.gain must be > 0 (1/s), got "
+                f"{self.controller.gain}."
+            )
+        if self.controller.gain * self.camera_period >= 1.0:
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: controller.gain * camera_period must be < 1 (eq. 12), "
+                f"got {self.controller.gain} * {self.camera_period}; use a gain below "
+                f"{1.0 / self.camera_period:g} 1/s."
+            )
         ratio = self.camera_period / self.plant.time_step
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise DrakeIbvsError(

@@ -9,10 +9,11 @@ stderr and returns 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
-from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS
+from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS, Scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 __all__ = ["add_arguments", "run"]
@@ -70,6 +71,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="uniform pixel noise bound a, U[-a, a] (projected; default: the scenario's, 3)",
     )
     parser.add_argument(
+        "--gain",
+        type=float,
+        default=None,
+        metavar="LAMBDA",
+        help="IBVS gain lambda (1/s; lambda * camera period < 1) (default: the scenario's, 2)",
+    )
+    parser.add_argument(
+        "--max-joint-velocity",
+        nargs="+",
+        default=None,
+        metavar="RAD_S",
+        help="joint-velocity limits of the command (rad/s): six values, one for all joints, "
+        "or 'none' (default: the scenario's, 1 1 1 2 2 2)",
+    )
+    parser.add_argument(
         "--duration", type=float, default=None, metavar="S", help="simulated time limit (s)"
     )
     parser.add_argument(
@@ -103,7 +119,9 @@ def _run(args: argparse.Namespace) -> int:
     from drake_ibvs.diagram.scenario import load_scenario
     from drake_ibvs.diagram.simulate import simulate
 
-    scenario = load_scenario(args.scenario)
+    scenario = _with_controller_options(
+        load_scenario(args.scenario), args.gain, args.max_joint_velocity
+    )
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import Meshcat
@@ -154,3 +172,25 @@ def _run(args: argparse.Namespace) -> int:
     if meshcat is not None and sys.stdin.isatty():
         input(f"Meshcat replay at {meshcat.web_url()}; press Enter to exit. ")
     return 0
+
+
+def _with_controller_options(
+    scenario: Scenario, gain: float | None, max_joint_velocity: list[str] | None
+) -> Scenario:
+    """``scenario`` with the ``--gain`` and ``--max-joint-velocity`` overrides applied."""
+    controller = dataclasses.replace(scenario.controller)
+    if gain is not None:
+        controller.gain = gain
+    if max_joint_velocity is not None:
+        if [v.lower() for v in max_joint_velocity] == ["none"]:
+            controller.max_joint_velocity = []
+        else:
+            try:
+                limits = [float(v) for v in max_joint_velocity]
+            except ValueError:
+                raise DrakeIbvsError(
+                    f"--max-joint-velocity takes six numbers (rad/s), one, or 'none'; got "
+                    f"{' '.join(max_joint_velocity)}."
+                ) from None
+            controller.max_joint_velocity = limits * 6 if len(limits) == 1 else limits
+    return scenario.replace(controller=controller).validate()
