@@ -55,6 +55,13 @@ TARGET_RTF = {"projected": 50.0, "rendered": 5.0}
 TARGET_RATIO = 2.0
 # The direct baseline with each ground-truth J: at the current q, at the goal, their mean.
 DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
+#: Controller overrides of the matrix's servo variants. The paper gives neither its gain nor
+#: joint-velocity limits; with the scenario's (2 1/s, the limits) plain IBVS stays in view,
+#: with a fast servo (4 1/s, none) it leaves the image as in the paper's Figs. 7a and 8a.
+SERVOS: dict[str, dict[str, Any]] = {
+    "scenario": {},
+    "fast": {"gain": 4.0, "max_joint_velocity": []},
+}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -68,14 +75,25 @@ def _modes(features: list[str], renderers: list[str]) -> list[tuple[str, str | N
     return out
 
 
-def _label(features: str, renderer: str | None) -> str:
-    return features if renderer is None else f"{features}/{renderer}"
+def _label(features: str, renderer: str | None, servo: str = "scenario") -> str:
+    label = features if renderer is None else f"{features}/{renderer}"
+    return label if servo == "scenario" else f"{label}, {servo} servo"
 
 
-def _configs(scenario_jacobian: str) -> list[tuple[str, str]]:
-    """(reference, jacobian) pairs of the matrix."""
+def _with_servo(scenario, servo: str):
+    """``scenario`` with the controller overrides of ``SERVOS[servo]``."""
+    import dataclasses
+
+    return scenario.replace(
+        controller=dataclasses.replace(scenario.controller, **SERVOS[servo])
+    ).validate()
+
+
+def _configs(scenario_jacobian: str, servo: str = "scenario") -> list[tuple[str, str]]:
+    """(reference, jacobian) pairs of the matrix (the fast servo: not the scenario's J)."""
     out = [("planned", "broyden")]
-    if scenario_jacobian != "broyden" and scenario_jacobian not in TRUE_JACOBIANS:
+    own = scenario_jacobian != "broyden" and scenario_jacobian not in TRUE_JACOBIANS
+    if own and servo == "scenario":
         out.append(("planned", scenario_jacobian))
     out.extend(("direct", jacobian) for jacobian in DIRECT_JACOBIANS)
     return out
@@ -160,17 +178,18 @@ def planner_replay(
     return out
 
 
-def run_case(args: tuple[str, str, str | None, str, str, int]) -> dict[str, Any]:
+def run_case(args: tuple[str, str, str | None, str, str, str, int]) -> dict[str, Any]:
     """One acceptance run (picklable for multiprocessing)."""
     from drake_ibvs.diagram.scenario import load_scenario
     from drake_ibvs.diagram.simulate import simulate
 
-    name, features, renderer, reference, jacobian, seed = args
-    scenario = load_scenario(name)
+    name, features, renderer, servo, reference, jacobian, seed = args
+    scenario = _with_servo(load_scenario(name), servo)
     row: dict[str, Any] = {
         "scenario": name,
         "features": features,
         "renderer": renderer,
+        "servo": servo,
         "reference": reference,
         "jacobian": jacobian,
         "seed": seed,
@@ -195,11 +214,17 @@ def run_case(args: tuple[str, str, str | None, str, str, int]) -> dict[str, Any]
         bad_plan = replay.get("view_error_mean_px", np.inf) > 10.0
         if failed or bad_plan or "error" in replay:
             FAILURES.mkdir(parents=True, exist_ok=True)
-            mode = _label(features, renderer).replace("/", "_")
+            mode = _label(features, renderer, servo).replace("/", "_").replace(", ", "_")
+            mode = mode.replace(" ", "_")
             path = FAILURES / f"{name}_{mode}_{jacobian}_seed{seed}.json"
             path.write_text(json.dumps(replay["inputs"], indent=1) + "\n")
             row["planner"]["inputs_saved_to"] = str(path)
     return row
+
+
+def _group(row: dict) -> tuple[str, str | None, str]:
+    """(features, renderer, servo) of a matrix row."""
+    return row["features"], row.get("renderer"), row.get("servo", "scenario")
 
 
 def _targets(rows: list[dict]) -> list[dict]:
@@ -221,13 +246,9 @@ def _targets(rows: list[dict]) -> list[dict]:
             and (jac is None or r["jacobian"] == jac)
         ]
 
-    for features, renderer in sorted({(r["features"], r.get("renderer")) for r in rows}, key=str):
-        sel = [
-            r
-            for r in rows
-            if (r["features"], r.get("renderer")) == (features, renderer) and "summary" in r
-        ]
-        mode = _label(features, renderer)
+    for group in sorted({_group(r) for r in rows}, key=str):
+        sel = [r for r in rows if _group(r) == group and "summary" in r]
+        mode = _label(*group)
         for jac in sorted({r["jacobian"] for r in sel if r["reference"] == "planned"}):
             add(
                 f"{mode}: paper-case1 planned+{jac}: converged, no fov_exit, "
@@ -441,7 +462,7 @@ def _fmt(v: Any, spec: str = ".3f") -> str:
 
 def print_table(result: dict) -> None:
     header = (
-        f"{'scenario':12} {'features':12} {'reference':9} {'J':12} {'seed':>4} {'conv':>4} "
+        f"{'scenario':12} {'features, servo':26} {'reference':9} {'J':12} {'seed':>4} {'conv':>4} "
         f"{'fov':>4} {'img px':>7} {'q rad':>7} {'dev mm':>7} {'sim s':>6} {'wall s':>7} "
         f"{'stop':9} {'plan px':>8} {'plan s':>7}"
     )
@@ -452,12 +473,12 @@ def print_table(result: dict) -> None:
         p = r.get("planner", {})
         if s is None:
             print(
-                f"{r['scenario']:12} {_label(r['features'], r.get('renderer')):12} "
+                f"{r['scenario']:12} {_label(*_group(r)):26} "
                 f"{r['reference']:9} {r['jacobian']:12} {r['seed']:>4} ERROR {r['error'][:90]}"
             )
             continue
         print(
-            f"{r['scenario']:12} {_label(r['features'], r.get('renderer')):12} "
+            f"{r['scenario']:12} {_label(*_group(r)):26} "
             f"{r['reference']:9} {r['jacobian']:12} {r['seed']:>4} "
             f"{_fmt(s['converged']):>4} {_fmt(s['fov_exit']):>4} "
             f"{_fmt(s['final_image_error_px'], '.2f'):>7} "
@@ -524,6 +545,13 @@ def main(argv: list[str] | None = None) -> int:
         choices=RENDERERS,
         help="render engines of the rendered runs (gl needs an X display: xvfb-run -a)",
     )
+    parser.add_argument(
+        "--servos",
+        nargs="+",
+        default=list(SERVOS),
+        choices=list(SERVOS),
+        help="controller variants: the scenario's, and fast (gain 4, no joint-velocity limits)",
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--jobs", type=int, default=1, help="parallel acceptance runs")
     parser.add_argument("--skip-timing", action="store_true")
@@ -541,11 +569,12 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.scenarios:
         scenario_jacobian = load_scenario(name).jacobian
         for features, renderer in _modes(args.features, args.renderers):
-            for reference, jacobian in _configs(scenario_jacobian):
-                # Rendered features carry no random noise: one seed is enough.
-                seeds = args.seeds if features == "projected" else args.seeds[:1]
-                for seed in seeds:
-                    jobs.append((name, features, renderer, reference, jacobian, seed))
+            for servo in args.servos:
+                for reference, jacobian in _configs(scenario_jacobian, servo):
+                    # Rendered features carry no random noise: one seed is enough.
+                    seeds = args.seeds if features == "projected" else args.seeds[:1]
+                    for seed in seeds:
+                        jobs.append((name, features, renderer, servo, reference, jacobian, seed))
     print(f"{len(jobs)} acceptance runs ...", file=sys.stderr, flush=True)
     if args.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
@@ -573,6 +602,7 @@ def main(argv: list[str] | None = None) -> int:
                 if r["scenario"] == "paper-case1"
                 and r["features"] == features
                 and r["renderer"] == renderer
+                and r["servo"] == "scenario"
                 and r["reference"] == "planned"
                 and r["seed"] == args.seeds[0]
                 and "summary" in r
