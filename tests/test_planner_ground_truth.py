@@ -196,6 +196,16 @@ def test_pure_rotation_with_extra_poses_plans_the_straight_path(
 
 
 @pytest.mark.parametrize("method", METHODS)
+def test_noise_free_screw_of_tiny_pitch_is_a_screw_not_a_pure_rotation(method: str) -> None:
+    """A general motion whose pitch is 0.19 mm over 136 deg still fixes the plane at infinity
+    exactly: it must plan the straight path, not fall back to the pure rotation's screw."""
+    _require(method)
+    task = random_task(np.random.default_rng([0, 659]))
+    assert 1e-4 < abs(task.pitch_translation) < 2e-4 and np.degrees(task.angle) > 130
+    _check_exact(task, _plan(task, method), 6, method)
+
+
+@pytest.mark.parametrize("method", METHODS)
 @settings(max_examples=6, deadline=None, derandomize=True)
 @given(seed=SEEDS, kind=st.sampled_from(["general", "defective", "pure_translation"]))
 def test_six_extra_poses_keep_it_exact(method: str, seed: int, kind: str) -> None:

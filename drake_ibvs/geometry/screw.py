@@ -14,7 +14,10 @@ import numpy as np
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 #: Relative size below which a singular value of (H - I) counts as zero (noise-free data).
-DEGENERACY_TOLERANCE = 1e-7
+#: Exact pure rotations give sigma_3 / sigma_1 <= 7e-13 and general screws down to 1.4e-8
+#: (a 0.19 mm pitch over a 136 deg turn, task 659 of benchmarks/planner.py), so 1e-10 keeps
+#: two decades on either side; noisy estimates sit far above both.
+DEGENERACY_TOLERANCE = 1e-10
 
 
 @dataclass(frozen=True)
