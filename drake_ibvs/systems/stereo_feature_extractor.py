@@ -13,8 +13,9 @@ The images are evaluated only inside the periodic discrete update (offset 0, so 
 
 Camera helpers
 --------------
-Drake's ``RenderEngineVtk`` renders a point at ``CameraInfo.intrinsic_matrix()`` projection
-minus half a pixel in the pixel-centre convention (see :mod:`drake_ibvs.vision.pinhole`).
+Drake's renderers (``RenderEngineVtk`` and ``RenderEngineGl`` alike, tested) render a point
+at ``CameraInfo.intrinsic_matrix()`` projection minus half a pixel in the pixel-centre
+convention (see :mod:`drake_ibvs.vision.pinhole`).
 :func:`camera_info_from_pinhole` / :func:`pinhole_from_camera_info` apply that shift, and
 :func:`make_rgbd_sensor` builds an ``RgbdSensor`` whose images agree with
 :meth:`PinholeCamera.project` to a fraction of a pixel. The focal length of
@@ -51,7 +52,7 @@ __all__ = [
 
 
 def camera_info_from_pinhole(camera: PinholeCamera) -> CameraInfo:
-    """The ``CameraInfo`` with which Drake's VTK renderer reproduces ``camera.project``
+    """The ``CameraInfo`` with which Drake's renderers reproduce ``camera.project``
     (``center = (cx + 0.5, cy + 0.5)``)."""
     return CameraInfo(*camera.drake_intrinsics())
 

@@ -10,8 +10,9 @@ centroids, ``cv2.circle`` centres) and the one Drake's ``CameraInfo`` documents.
 
 Agreement with Drake's renderer
 -------------------------------
-``RenderEngineVtk`` builds its OpenGL projection from ``CameraInfo`` so that a point lands at
-window coordinate ``fx x / z + center_x``, where OpenGL puts pixel centres at half-integers.
+``RenderEngineVtk`` (and ``RenderEngineGl``) build the OpenGL projection from ``CameraInfo`` so
+that a point lands at window coordinate ``fx x / z + center_x``, where OpenGL puts pixel
+centres at half-integers.
 In the pixel-centre convention above that is ``fx x / z + center_x - 0.5`` (measured: the
 centroid of rendered blobs sits 0.50 px up-left of ``CameraInfo.intrinsic_matrix()``
 projections). Hence the mapping used throughout this package::
