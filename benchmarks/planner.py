@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/planner.py                       # 200 tasks, all methods, JSON + table
+    python benchmarks/planner.py                       # 1000 tasks, all methods, JSON + table
     python benchmarks/planner.py --quick               # 20 tasks
     python benchmarks/planner.py --tasks 500 --jobs 2 --methods full bundle --noise 1 3
 
@@ -477,7 +477,7 @@ def run_jobs(
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    p.add_argument("--tasks", type=int, default=200, help="number of random tasks (200)")
+    p.add_argument("--tasks", type=int, default=1000, help="number of random tasks (1000)")
     p.add_argument("--seed", type=int, default=0, help="run seed; task i uses rng([seed, i])")
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS))
     p.add_argument(
