@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -32,10 +33,7 @@ class Reconstruction:
         poses: `(J, M, 4)` gripper points at every pose: initial, goal, then extra poses.
         images: `(J, 2, M, 2)` the measured pixels of those points.
         epipolar_rms_px: RMS symmetric epipolar distance of all correspondences under F.
-        scene_points: `(N, 4)` the calibration points consistent with F, signed like the
-            gripper points (positive projective depth in the first camera). The plane at
-            infinity has every one of them, and every gripper point, on the same side: the
-            reconstruction it gives is quasi-affine (Hartley 1998, "Chirality").
+        scene_correspondences: `(2, N, 2)` the calibration correspondences consistent with F.
     """
 
     F: np.ndarray
@@ -44,7 +42,19 @@ class Reconstruction:
     poses: np.ndarray
     images: np.ndarray
     epipolar_rms_px: float
-    scene_points: np.ndarray
+    scene_correspondences: np.ndarray
+
+    @cached_property
+    def scene_points(self) -> np.ndarray:
+        """`(N, 4)` the consistent calibration points, signed like the gripper points
+        (positive projective depth in the first camera). The plane at infinity has every one
+        of them, and every gripper point, on the same side: the reconstruction it gives is
+        quasi-affine (Hartley 1998, "Chirality"). Triangulated on first use: only the
+        bundle adjustment needs them, and the optimal correction costs ~55 us per point."""
+        left, right = self.scene_correspondences
+        if left.shape[0] == 0:
+            return np.zeros((0, 4))
+        return triangulate(*self.cameras, left, right, self.F)
 
 
 def reconstruct(
@@ -76,12 +86,11 @@ def reconstruct(
     G = frame_with_finite_points(separating_plane(X))
     poses = (X @ G.T).reshape(num_poses, num_points, 4)
     epipolar = symmetric_epipolar_distance(F, left, right)
-    scene_points = np.zeros((0, 4))
+    scene = np.zeros((2, 0, 2))
     if calibration is not None:
         # Outliers (a robust F ignores them) may land anywhere: only consistent points count.
         limit = max(INLIER_DISTANCE * np.median(epipolar), INLIER_FLOOR_PX)
-        consistent = epipolar[: calibration.shape[1]] <= limit
-        scene_points = triangulate(P, P2, calibration[0][consistent], calibration[1][consistent], F)
+        scene = calibration[:, epipolar[: calibration.shape[1]] <= limit]
     return Reconstruction(
         F=F,
         cameras=(P @ G.T, P2 @ G.T),
@@ -89,5 +98,5 @@ def reconstruct(
         poses=poses,
         images=images,
         epipolar_rms_px=float(np.sqrt(np.mean(epipolar**2))),
-        scene_points=scene_points @ G.T,
+        scene_correspondences=scene,
     )
