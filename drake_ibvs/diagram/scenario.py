@@ -133,7 +133,8 @@ class ControllerConfig:
     Attributes:
         gain: lambda (1/s); lambda * camera_period < 1.
         feedforward: add J^+ ds*/dt.
-        max_joint_velocity: per-joint limits (rad/s), uniform scaling; [] for none.
+        max_joint_velocity: per-joint limits (rad/s), uniform scaling; one value for all
+            joints; [] for none.
         damping: mu (px/rad) of the damped least-squares pseudo-inverse.
     """
 
@@ -302,10 +303,11 @@ class Scenario:
             if not (np.isfinite(value) and value > 0):
                 raise DrakeIbvsError(f"scenario {self.name!r}: {key} must be > 0, got {value}.")
         limits = np.asarray(self.controller.max_joint_velocity, dtype=float)
-        if limits.size not in (0, 6) or not np.all(np.isfinite(limits) & (limits > 0)):
+        if limits.size not in (0, 1, 6) or not np.all(np.isfinite(limits) & (limits > 0)):
             raise DrakeIbvsError(
                 f"scenario {self.name!r}: controller.max_joint_velocity must be 6 positive "
-                f"limits (rad/s), or [] for none, got {self.controller.max_joint_velocity}."
+                f"limits (rad/s), one for all joints, or [] for none, got "
+                f"{self.controller.max_joint_velocity}."
             )
         if not (np.isfinite(self.controller.gain) and self.controller.gain > 0):
             raise DrakeIbvsError(
