@@ -44,6 +44,19 @@ def x_display() -> Iterator[str]:
     yield os.environ["DISPLAY"]
 
 
+@pytest.fixture(scope="session")
+def gl_display(x_display: str) -> str:
+    """``x_display`` on which ``RenderEngineGl`` starts (skips when this machine's OpenGL
+    cannot make a context there, e.g. no Mesa drivers)."""
+    from pydrake.geometry import MakeRenderEngineGl, RenderEngineGlParams
+
+    try:
+        MakeRenderEngineGl(RenderEngineGlParams())
+    except RuntimeError as error:
+        pytest.skip(f"RenderEngineGl cannot start on display {x_display}: {error}")
+    return x_display
+
+
 def _end_with_parent() -> None:
     """In the child before exec: SIGTERM it when the parent (the test process) exits."""
     pr_set_pdeathsig = 1

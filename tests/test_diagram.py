@@ -163,7 +163,7 @@ def test_feature_leaving_the_image_stops_the_run(case1, tmp_path):
 @pytest.mark.parametrize("renderer", ["vtk", "gl"])
 def test_rendered_features_see_the_leds_where_the_model_projects_them(case1, renderer, request):
     if renderer == "gl":
-        request.getfixturevalue("x_display")
+        request.getfixturevalue("gl_display")
     diagram, handles = build_diagram(case1, features="rendered", renderer=renderer)
     assert handles.scenario.features.renderer == renderer
     assert handles.sensors is not None

@@ -117,7 +117,7 @@ def _add_box(sg: SceneGraph, source, name: str, X_WB: RigidTransform, size, rgba
 def test_rendered_features_agree_with_projection(renderer: str, request) -> None:
     """Drake's renderers vs PinholeCamera.project: the pixel-convention check."""
     if renderer == "gl":
-        request.getfixturevalue("x_display")
+        request.getfixturevalue("gl_display")
         engine = MakeRenderEngineGl(RenderEngineGlParams())
     else:
         engine = MakeRenderEngineVtk(RenderEngineVtkParams())
