@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import ctypes
 import os
+import select
 import shutil
 import signal
 import subprocess
 from collections.abc import Iterator
 
 import pytest
+
+XVFB_START_TIMEOUT_S = 20.0
 
 
 @pytest.fixture(scope="session")
@@ -36,7 +39,9 @@ def x_display() -> Iterator[str]:
     )
     os.close(write_end)
     with os.fdopen(read_end) as pipe:
-        number = pipe.readline().strip()  # Xvfb writes its display number once it is ready
+        # Xvfb writes its display number once it is ready (closing the pipe if it dies).
+        ready, _, _ = select.select([pipe], [], [], XVFB_START_TIMEOUT_S)
+        number = pipe.readline().strip() if ready else ""
     if not number:
         server.kill()
         pytest.skip("Xvfb did not start")
