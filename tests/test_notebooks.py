@@ -24,3 +24,8 @@ def test_notebook_runs(path: Path, tmp_path: Path) -> None:
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
     assert "'converged': True" in text
+    # Section 5: the fast servo's plain IBVS leaves the image; its planned run does not.
+    lines = text.splitlines()
+    direct = next(line for line in lines if line.startswith("direct + true, fast servo"))
+    planned = next(line for line in lines if line.startswith("planned + rls, fast servo"))
+    assert "fov_exit True" in direct and "fov_exit False" in planned
