@@ -14,13 +14,12 @@ field-of-view exit or the scenario's duration with ``simulate``; the summary key
 reason and, for planned runs, the planner's latency and the error of its views against the
 ground truth (DESIGN.md §2, from the model: analysis only).
 (b) Speed: paper-case1, projected and rendered features: the real-time factor end to end (the
-acceptance run, planning included) and in steady state (simulated time per CPU second over
-windows after the plan), against the bare plant (the same MultibodyPlant + SceneGraph + work
-cell, same time step, alone, with constant gravity-holding actuation) over the same simulated
-time; for information also the plant + joint servo holding still. Every timing is the minimum
-over repeats of process CPU time (``time.process_time``, so the renderer's worker threads
-count; wall time is recorded too) because the
-machine may be shared.
+scenario's planned run again, alone, planning included) and in steady state (simulated time per
+CPU second over windows after the plan), against the bare plant (the same MultibodyPlant +
+SceneGraph + work cell, same time step, alone, with constant gravity-holding actuation) over
+the same simulated time; for information also the plant + joint servo holding still. Every
+timing is the minimum over repeats of process CPU time (``time.process_time``, so the
+renderer's worker threads count; wall time is recorded too) because the machine may be shared.
 
 See benchmarks/README.md ("simulation.py") for the targets. Failing planned runs save the
 planner's exact inputs (``drake-ibvs plan`` JSON) under ``/tmp/planner_failures/``.
@@ -57,10 +56,10 @@ TARGET_RATIO = 2.0
 DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 #: Controller overrides of the matrix's servo variants. The paper gives neither its gain nor
 #: joint-velocity limits; with the scenario's (2 1/s, the limits) plain IBVS stays in view,
-#: with a fast servo (4 1/s, none) it leaves the image as in the paper's Figs. 7a and 8a.
+#: with a fast servo (3.75 1/s, none) it leaves the image as in the paper's Figs. 7a and 8a.
 SERVOS: dict[str, dict[str, Any]] = {
     "scenario": {},
-    "fast": {"gain": 4.0, "max_joint_velocity": []},
+    "fast": {"gain": 3.75, "max_joint_velocity": []},
 }
 
 
@@ -447,6 +446,22 @@ def timing(
     }
 
 
+def end_to_end(name: str, features: str, renderer: str | None, seed: int) -> dict[str, Any]:
+    """The real-time factor of the scenario's own planned run (exploration, planning, servo
+    and the per-period monitor; build excluded), run alone after the matrix so that no
+    parallel run shares the cores."""
+    from drake_ibvs.diagram.scenario import load_scenario
+    from drake_ibvs.diagram.simulate import simulate
+
+    scenario = load_scenario(name)
+    summary = simulate(scenario, features=features, renderer=renderer, seed=seed)
+    return {
+        "end_to_end_rtf": summary.sim_time_s / summary.wall_time_s,
+        "end_to_end_run": f"planned+{scenario.jacobian}",
+        "end_to_end_converged": summary.converged,
+    }
+
+
 # --------------------------------------------------------------------------- report
 
 
@@ -550,7 +565,7 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         default=list(SERVOS),
         choices=list(SERVOS),
-        help="controller variants: the scenario's, and fast (gain 4, no joint-velocity limits)",
+        help="controller variants: the scenario's, and fast (gain 3.75, no joint-velocity limits)",
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--jobs", type=int, default=1, help="parallel acceptance runs")
@@ -596,22 +611,7 @@ def main(argv: list[str] | None = None) -> int:
             window = args.window if features == "projected" else min(args.window, 2.0)
             reps = args.repeats if features == "projected" else min(args.repeats, 2)
             t = timing("paper-case1", features, renderer, window, reps)
-            e2e = [
-                r
-                for r in rows
-                if r["scenario"] == "paper-case1"
-                and r["features"] == features
-                and r["renderer"] == renderer
-                and r["servo"] == "scenario"
-                and r["reference"] == "planned"
-                and r["seed"] == args.seeds[0]
-                and "summary" in r
-            ]
-            if e2e:
-                s = e2e[-1]["summary"]
-                t["end_to_end_rtf"] = s["sim_time_s"] / s["wall_time_s"]
-                t["end_to_end_run"] = f"{e2e[-1]['reference']}+{e2e[-1]['jacobian']}"
-                t["planning_latency_s"] = e2e[-1].get("planner", {}).get("latency_s")
+            t.update(end_to_end("paper-case1", features, renderer, args.seeds[0]))
             timings.append(t)
 
     targets = _targets(rows)

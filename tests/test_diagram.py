@@ -254,12 +254,12 @@ def test_command_prints_the_summary_json(tmp_path, capsys):
 
 def test_command_controller_options_fast_servo_direct_ibvs_leaves_the_image(capsys):
     """Figs. 7a/8a: plain IBVS with the exact J stays in view with the scenario's servo (gain
-    2, joint-velocity limits) and leaves the image with a fast one (gain 4, no limits)."""
+    2, joint-velocity limits) and leaves the image with a fast one (gain 3.75, no limits)."""
     direct = ["paper-case1", "--reference", "direct", "--jacobian", "true", "--noise", "0"]
     assert simulate_command.run(_parse(direct)) == 0
     default = json.loads(capsys.readouterr().out)
     assert default["converged"] and not default["fov_exit"]
-    fast = [*direct, "--gain", "4", "--max-joint-velocity", "none"]
+    fast = [*direct, "--gain", "3.75", "--max-joint-velocity", "none"]
     assert simulate_command.run(_parse(fast)) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["fov_exit"] and not summary["converged"]
