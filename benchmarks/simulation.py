@@ -36,6 +36,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import multiprocessing  # noqa: E402
 import platform  # noqa: E402
+import re  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -213,8 +214,7 @@ def run_case(args: tuple[str, str, str | None, str, str, str, int]) -> dict[str,
         bad_plan = replay.get("view_error_mean_px", np.inf) > 10.0
         if failed or bad_plan or "error" in replay:
             FAILURES.mkdir(parents=True, exist_ok=True)
-            mode = _label(features, renderer, servo).replace("/", "_").replace(", ", "_")
-            mode = mode.replace(" ", "_")
+            mode = re.sub(r"[/, ]+", "_", _label(features, renderer, servo))
             path = FAILURES / f"{name}_{mode}_{jacobian}_seed{seed}.json"
             path.write_text(json.dumps(replay["inputs"], indent=1) + "\n")
             row["planner"]["inputs_saved_to"] = str(path)

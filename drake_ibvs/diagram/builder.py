@@ -299,9 +299,9 @@ def _rendered_goal_features(
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robot = add_robot(plant)
     plant.Finalize()
-    add_renderer(scene_graph, scenario.features.renderer)
+    engine_name = add_renderer(scene_graph, scenario.features.renderer)
     sensors = [
-        builder.AddSystem(make_rgbd_sensor(cam, scene_graph.world_frame_id(), _RENDERER))
+        builder.AddSystem(make_rgbd_sensor(cam, scene_graph.world_frame_id(), engine_name))
         for cam in cameras
     ]
     for sensor in sensors:
@@ -464,12 +464,12 @@ def build_diagram(
             plant.get_body_poses_output_port(), feature_system.GetInputPort("body_poses")
         )
     else:
-        add_renderer(scene_graph, scenario.features.renderer)
+        engine_name = add_renderer(scene_graph, scenario.features.renderer)
         left = builder.AddNamedSystem(
-            "left_camera", make_rgbd_sensor(cameras[0], scene_graph.world_frame_id(), _RENDERER)
+            "left_camera", make_rgbd_sensor(cameras[0], scene_graph.world_frame_id(), engine_name)
         )
         right = builder.AddNamedSystem(
-            "right_camera", make_rgbd_sensor(cameras[1], scene_graph.world_frame_id(), _RENDERER)
+            "right_camera", make_rgbd_sensor(cameras[1], scene_graph.world_frame_id(), engine_name)
         )
         sensors = (left, right)
         feature_system = builder.AddNamedSystem(

@@ -192,5 +192,5 @@ def _with_controller_options(
                     f"--max-joint-velocity takes six numbers (rad/s), one, or 'none'; got "
                     f"{' '.join(max_joint_velocity)}."
                 ) from None
-            controller.max_joint_velocity = limits * 6 if len(limits) == 1 else limits
+            controller.max_joint_velocity = limits  # one value: every joint (validated)
     return scenario.replace(controller=controller).validate()
