@@ -216,6 +216,57 @@ def test_led_geometry(model):
     )
 
 
+def _read_obj(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(V, 3) vertices, (V, 3) normals and (F, 3) 0-based faces of an OBJ with v//vn faces."""
+    v, vn, f = [], [], []
+    for line in open(path):
+        head, *rest = line.split()
+        if head == "v":
+            v.append([float(x) for x in rest])
+        elif head == "vn":
+            vn.append([float(x) for x in rest])
+        elif head == "f":
+            corners = [c.split("//") for c in rest]
+            assert all(a == b for a, b in corners), "each vertex carries its own normal"
+            f.append([int(a) - 1 for a, _ in corners])
+    return np.array(v), np.array(vn), np.array(f)
+
+
+def test_led_mesh_is_a_closed_outward_unit_icosphere():
+    v, vn, f = _read_obj(R.model_path("led_icosphere.obj"))
+    assert f.shape == (320, 3) and v.shape == (162, 3)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-8)
+    np.testing.assert_allclose(vn, v, atol=1e-8)  # a sphere's normal is its position
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    outward = np.einsum("ij,ij->i", np.cross(b - a, c - a), a + b + c)
+    assert np.all(outward > 0), "faces are wound counter-clockwise seen from outside"
+    edges = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert np.all(counts == 2), "closed: every edge is shared by exactly two faces"
+    # The silhouette is within 2 % of the sphere's: the face centres' distance from the centre.
+    assert np.linalg.norm((a + b + c) / 3, axis=1).min() > 0.98
+
+
+def test_every_led_is_drawn_as_the_icosphere_at_its_frame():
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    robot = R.add_robot(plant)
+    plant.Finalize()
+    inspector = scene_graph.model_inspector()
+    by_name = {inspector.GetName(g): g for g in inspector.GetAllGeometryIds()}
+    for name, frame in zip(R.LED_NAMES, robot.led_frames, strict=True):
+        gid = by_name[f"gripper::{name}"]
+        shape = inspector.GetShape(gid)
+        assert type(shape).__name__ == "Mesh" and shape.scale() == R.LED_RADIUS
+        assert str(shape.source().path()).endswith("led_icosphere.obj")
+        np.testing.assert_allclose(
+            inspector.GetPoseInFrame(gid).translation(),
+            frame.GetFixedPoseInBodyFrame().translation(),
+            atol=1e-12,
+        )
+        assert inspector.GetPerceptionProperties(gid) is not None
+
+
 def _illustration_colors() -> dict[str, np.ndarray]:
     """{geometry name: rgba} of every illustration geometry of the robot, gripper and cell."""
     builder = DiagramBuilder()
