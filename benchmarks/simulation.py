@@ -15,11 +15,13 @@ reason and, for planned runs, the planner's latency and the error of its views a
 ground truth (DESIGN.md §2, from the model: analysis only).
 (b) Speed: paper-case1, projected and rendered features: the real-time factor end to end (the
 scenario's planned run again, alone, planning included) and in steady state (simulated time per
-CPU second over windows after the plan), against the bare plant (the same MultibodyPlant +
-SceneGraph + work cell, same time step, alone, with constant gravity-holding actuation) over
-the same simulated time; for information also the plant + joint servo holding still. Every
-timing is the minimum over repeats of process CPU time (``time.process_time``, so the
-renderer's worker threads count; wall time is recorded too) because the machine may be shared.
+wall-clock second over windows after the plan, and per CPU second of the process), against the
+bare plant (the same MultibodyPlant + SceneGraph + work cell, same time step, alone, with
+constant gravity-holding actuation) over the same simulated time (CPU); for information also
+the plant + joint servo holding still. Every steady-state timing is the minimum over repeats
+because the machine may be shared. A real-time factor is simulated over wall-clock time, so the
+targets use wall time; the CPU figure (``time.process_time``) adds the software renderer's
+worker threads and is recorded and reported beside it.
 
 See benchmarks/README.md ("simulation.py") for the targets. Failing planned runs save the
 planner's exact inputs (``drake-ibvs plan`` JSON) under ``/tmp/planner_failures/``.
@@ -56,12 +58,16 @@ TARGET_RATIO = 2.0
 # The direct baseline with each ground-truth J: at the current q, at the goal, their mean.
 DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 #: Controller overrides of the matrix's servo variants. The paper gives neither its gain nor
-#: joint-velocity limits; with the scenario's (2 1/s, the limits) plain IBVS stays in view,
-#: with a fast servo (3.75 1/s, none) it leaves the image as in the paper's Figs. 7a and 8a.
+#: joint-velocity limits. The scenarios' servo (3.75 1/s, no limits) reproduces Figs. 7a and
+#: 8a; with PUMA-like limits (2 1/s, 1 1 1 2 2 2 rad/s) plain stereo IBVS stays in view.
 SERVOS: dict[str, dict[str, Any]] = {
     "scenario": {},
-    "fast": {"gain": 3.75, "max_joint_velocity": []},
+    "puma-limits": {"gain": 2.0, "max_joint_velocity": [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]},
 }
+#: The issue's acceptance rows: planned + broyden and direct + true (J at the current q). The
+#: other rows (planned + the scenario's rls, direct with the goal's J or the mean J) are
+#: measured and reported, not targets.
+TARGET_JACOBIANS = {"planned": ("broyden",), "direct": ("true",)}
 
 
 # --------------------------------------------------------------------------- helpers
@@ -90,7 +96,7 @@ def _with_servo(scenario, servo: str):
 
 
 def _configs(scenario_jacobian: str, servo: str = "scenario") -> list[tuple[str, str]]:
-    """(reference, jacobian) pairs of the matrix (the fast servo: not the scenario's J)."""
+    """(reference, jacobian) pairs of the matrix (other servos: not the scenario's J)."""
     out = [("planned", "broyden")]
     own = scenario_jacobian != "broyden" and scenario_jacobian not in TRUE_JACOBIANS
     if own and servo == "scenario":
@@ -234,7 +240,16 @@ def _targets(rows: list[dict]) -> list[dict]:
         if not runs:
             return
         ok = [bool(check(r["summary"])) for r in runs]
-        out.append({"target": label, "pass": all(ok), "runs": len(ok), "passed_runs": sum(ok)})
+        reference, jacobian, servo = (runs[0][k] for k in ("reference", "jacobian", "servo"))
+        out.append(
+            {
+                "target": label,
+                "pass": all(ok),
+                "runs": len(ok),
+                "passed_runs": sum(ok),
+                "issue_target": servo == "scenario" and jacobian in TARGET_JACOBIANS[reference],
+            }
+        )
 
     def pick(sel: list[dict], scenario: str, reference: str, jac: str | None = None) -> list:
         return [
@@ -283,6 +298,7 @@ def _targets(rows: list[dict]) -> list[dict]:
                 "pass": False,
                 "runs": len(rows),
                 "passed_runs": len(rows) - len(errors),
+                "issue_target": True,
             }
         )
     return out
@@ -506,14 +522,16 @@ def print_table(result: dict) -> None:
     if result.get("timing"):
         print()
         print(
-            f"{'features':12} {'end-to-end RTF':>14} {'steady RTF':>10} {'ms/sim s':>9} "
-            f"{'bare ms/s':>9} {'servo ms/s':>10} {'ratio bare':>10} {'ratio servo':>11}"
+            f"{'features':12} {'end-to-end RTF':>14} {'steady RTF':>10} {'(CPU)':>6} "
+            f"{'CPU ms/s':>9} {'bare ms/s':>9} {'servo ms/s':>10} {'ratio bare':>10} "
+            f"{'ratio servo':>11}"
         )
         for t in result["timing"]:
             print(
                 f"{_label(t['features'], t.get('renderer')):12} "
                 f"{_fmt(t.get('end_to_end_rtf'), '.1f'):>14} "
-                f"{t['steady_rtf_cpu']:>10.1f} {1000 * t['diagram']['cpu_s_per_sim_s']:>9.1f} "
+                f"{t['steady_rtf_wall']:>10.1f} {t['steady_rtf_cpu']:>6.1f} "
+                f"{1000 * t['diagram']['cpu_s_per_sim_s']:>9.1f} "
                 f"{1000 * t['bare_plant']['cpu_s_per_sim_s']:>9.1f} "
                 f"{1000 * t['plant_with_servo_holding']['cpu_s_per_sim_s']:>10.1f} "
                 f"{t['ratio_to_bare_cpu']:>10.2f} {t['ratio_to_plant_with_servo_cpu']:>11.2f}"
@@ -530,14 +548,20 @@ def print_table(result: dict) -> None:
             f"{t['python_callbacks_total_ms_per_sim_s']:.1f} "
             f"of {t['instrumented_total_ms_per_sim_s']:.1f} ms CPU per sim s ({parts})"
         )
-    print()
-    for t in result["targets"]:
-        extra = ""
-        if t.get("runs", 0) > 1:
-            extra = f"  [{t['passed_runs']}/{t['runs']} runs]"
-        elif "value" in t:
-            extra = f"  [{t['value']:.2f}]"
-        print(f"{'PASS' if t['pass'] else 'FAIL'}  {t['target']}{extra}")
+    for heading, issue in (("Issue targets", True), ("Also measured", False)):
+        print(f"\n{heading}:")
+        for t in result["targets"]:
+            if t.get("issue_target", False) != issue:
+                continue
+            extra = ""
+            if t.get("runs", 0) > 1:
+                extra = f"  [{t['passed_runs']}/{t['runs']} runs]"
+            elif "value" in t:
+                extra = f"  [{t['value']:.2f}]"
+            if issue:
+                print(f"{'PASS' if t['pass'] else 'FAIL'}  {t['target']}{extra}")
+            else:  # an observation, not a target: say whether it held in every run
+                print(f"{'yes' if t['pass'] else 'no':4}  {t['target']}{extra}")
 
 
 def _drake_version(pydrake) -> str:
@@ -565,7 +589,8 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         default=list(SERVOS),
         choices=list(SERVOS),
-        help="controller variants: the scenario's, and fast (gain 3.75, no joint-velocity limits)",
+        help="controller variants: the scenario's (gain 3.75, no limits) and puma-limits "
+        "(gain 2, joint-velocity limits 1 1 1 2 2 2 rad/s)",
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--jobs", type=int, default=1, help="parallel acceptance runs")
@@ -624,14 +649,16 @@ def main(argv: list[str] | None = None) -> int:
                     f">= {TARGET_RTF[f]:g}",
                     "pass": t["end_to_end_rtf"] >= TARGET_RTF[f],
                     "value": t["end_to_end_rtf"],
+                    "issue_target": True,
                 }
             )
         targets.append(
             {
                 "target": f"{label}: paper-case1 steady-state real-time factor "
-                f">= {TARGET_RTF[f]:g}",
-                "pass": t["steady_rtf_cpu"] >= TARGET_RTF[f],
-                "value": t["steady_rtf_cpu"],
+                f">= {TARGET_RTF[f]:g} (CPU: {t['steady_rtf_cpu']:.2f})",
+                "pass": t["steady_rtf_wall"] >= TARGET_RTF[f],
+                "value": t["steady_rtf_wall"],
+                "issue_target": True,
             }
         )
         if f == "projected":
@@ -640,6 +667,7 @@ def main(argv: list[str] | None = None) -> int:
                     "target": f"{f}: diagram cost <= {TARGET_RATIO:g} x bare plant",
                     "pass": t["ratio_to_bare_cpu"] <= TARGET_RATIO,
                     "value": t["ratio_to_bare_cpu"],
+                    "issue_target": True,
                 }
             )
 

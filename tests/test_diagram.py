@@ -115,10 +115,17 @@ def test_exploration_moves_one_joint_at_a_time_and_returns(planned_run, case1):
     np.testing.assert_allclose(q[back], case1.initial_q, atol=0.01)
 
 
-def test_true_jacobian_baseline_and_direct_reference_converge_quickly(case1):
-    summary = simulate(case1, reference="direct", jacobian="true", duration=12.0)
+def test_direct_baseline_leaves_the_image_and_converges_if_the_bounds_are_ignored(case1):
+    """Fig. 7a: plain IBVS with the exact J leaves the image; "the final goal seems to be
+    achieved by ignoring the image limits in the simulation"."""
+    bounded = simulate(case1, reference="direct", jacobian="true", duration=12.0)
+    assert bounded.fov_exit and not bounded.converged
+    assert bounded.details["stop_reason"] == "fov_exit"
+    summary = simulate(
+        case1, reference="direct", jacobian="true", ignore_image_bounds=True, duration=12.0
+    )
     assert list(summary.to_dict()) == list(SUMMARY_KEYS)
-    assert summary.converged and not summary.fov_exit
+    assert summary.converged and summary.fov_exit
     assert summary.final_image_error_px < case1.simulation.convergence_tolerance_px
     assert summary.sim_time_s < 12.0
     assert summary.details["stop_reason"] == "converged"
@@ -252,17 +259,17 @@ def test_command_prints_the_summary_json(tmp_path, capsys):
     assert "paper-case2" in err and "not converged" in err
 
 
-def test_command_controller_options_fast_servo_direct_ibvs_leaves_the_image(capsys):
-    """Figs. 7a/8a: plain IBVS with the exact J stays in view with the scenario's servo (gain
-    2, joint-velocity limits) and leaves the image with a fast one (gain 3.75, no limits)."""
+def test_command_controller_options_decide_whether_direct_ibvs_leaves_the_image(capsys):
+    """Figs. 7a/8a: plain IBVS with the exact J leaves the image with the scenario's servo
+    (gain 3.75, no limits) and stays in view with PUMA-like limits (gain 2, 1 1 1 2 2 2)."""
     direct = ["paper-case1", "--reference", "direct", "--jacobian", "true", "--noise", "0"]
     assert simulate_command.run(_parse(direct)) == 0
     default = json.loads(capsys.readouterr().out)
-    assert default["converged"] and not default["fov_exit"]
-    fast = [*direct, "--gain", "3.75", "--max-joint-velocity", "none"]
-    assert simulate_command.run(_parse(fast)) == 0
+    assert default["fov_exit"] and not default["converged"]
+    limited = [*direct, "--gain", "2", "--max-joint-velocity", "1", "1", "1", "2", "2", "2"]
+    assert simulate_command.run(_parse(limited)) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["fov_exit"] and not summary["converged"]
+    assert summary["converged"] and not summary["fov_exit"]
 
 
 @pytest.mark.parametrize(

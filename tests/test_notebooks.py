@@ -24,8 +24,12 @@ def test_notebook_runs(path: Path, tmp_path: Path) -> None:
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
     assert "'converged': True" in text
-    # Section 5: the fast servo's plain IBVS leaves the image; its planned run does not.
+    # Section 4: plain IBVS leaves the image (Fig. 7a), the planned run does not; section 5:
+    # with PUMA-like limits plain IBVS stays in view.
     lines = text.splitlines()
-    direct = next(line for line in lines if line.startswith("direct + true, fast servo"))
-    planned = next(line for line in lines if line.startswith("planned + rls, fast servo"))
-    assert "fov_exit True" in direct and "fov_exit False" in planned
+    planned = next(line for line in lines if line.startswith("planned + rls (the paper)"))
+    direct = next(line for line in lines if line.startswith("direct + true "))
+    limited = next(line for line in lines if line.startswith("direct + true, PUMA limits"))
+    assert "fov_exit False" in planned and "converged True" in planned
+    assert "fov_exit True" in direct
+    assert "fov_exit False" in limited and "converged True" in limited

@@ -130,17 +130,20 @@ class PlantConfig:
 class ControllerConfig:
     """``IbvsController`` settings (eq. 12).
 
+    The defaults are the paper scenarios' servo: the ideal joint-velocity loop of eq. 12 with
+    no limits, at the gain that reproduces Figs. 7a and 8a (the paper gives neither).
+
     Attributes:
         gain: lambda (1/s); lambda * camera_period < 1.
         feedforward: add J^+ ds*/dt.
         max_joint_velocity: per-joint limits (rad/s), uniform scaling; one value for all
-            joints; [] for none.
+            joints; [] for none (e.g. PUMA-like: [1, 1, 1, 2, 2, 2]).
         damping: mu (px/rad) of the damped least-squares pseudo-inverse.
     """
 
-    gain: float = 2.0
+    gain: float = 3.75
     feedforward: bool = True
-    max_joint_velocity: list[float] = field(default_factory=lambda: [1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+    max_joint_velocity: list[float] = field(default_factory=list)
     damping: float = 1.0
 
 

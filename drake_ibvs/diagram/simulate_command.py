@@ -75,7 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="LAMBDA",
-        help="IBVS gain lambda (1/s; lambda * camera period < 1) (default: the scenario's, 2)",
+        help="IBVS gain lambda (1/s; lambda * camera period < 1) (default: the scenario's; the "
+        "paper scenarios: 3.75)",
     )
     parser.add_argument(
         "--max-joint-velocity",
@@ -83,7 +84,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         metavar="RAD_S",
         help="joint-velocity limits of the command (rad/s): six values, one for all joints, "
-        "or 'none' (default: the scenario's, 1 1 1 2 2 2)",
+        "or 'none' (default: the scenario's; the paper scenarios: none; PUMA-like: 1 1 1 2 2 2)",
     )
     parser.add_argument(
         "--duration", type=float, default=None, metavar="S", help="simulated time limit (s)"

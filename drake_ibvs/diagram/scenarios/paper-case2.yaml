@@ -40,9 +40,14 @@ plant:
   servo_natural_frequency: 30.0
   servo_damping_ratio: 1.0
 controller:
-  gain: 2.0
+  # The paper gives neither its gain nor joint-velocity limits; its simulation is the ideal
+  # joint-velocity loop of eq. 12. With 3.75 1/s and no limits plain IBVS leaves the image in
+  # both cases as in Figs. 7a and 8a, and the planned runs converge in view; every gain in
+  # 3.6-3.9 does both (benchmarks/README.md, "simulation.py"). With PUMA-like limits
+  # (--gain 2 --max-joint-velocity 1 1 1 2 2 2) plain stereo IBVS stays in view.
+  gain: 3.75
   feedforward: true
-  max_joint_velocity: [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
+  max_joint_velocity: []
   damping: 1.0
 exploration:
   amplitude_rad: 0.1
