@@ -27,9 +27,10 @@ nothing of it reaches the planner, the estimator or the controller.
     every LED's blob centroid is within 2 px of its projected centre in both images (until
     ``--visible-wanted`` visible rigs are found).
 (c) Plain IBVS (the "direct" baseline) with the exact Jacobian, on a kinematic model of the
-    loop (the controller's law, gain and joint-velocity limits, one period of feature delay, no
-    noise): how far its features go beyond the bounding box (per camera, per image axis) of
-    the start image, the goal image and the ideal planned path, and their smallest distance
+    loop (the controller's law, gain 2 1/s and PUMA-like joint-velocity limits, one period of
+    feature delay, no noise): how far its features go beyond the bounding box (per camera, per
+    image axis) of the start image, the goal image and the ideal planned path, and their
+    smallest distance
     from an image border (negative: a field-of-view exit). A positive excess larger than the
     margin is needed for a field-of-view exit that the planned run would not also have.
     Measured for every rig of the search with J at the current q (``--jacobian true``) and J
@@ -54,7 +55,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from drake_ibvs.control.ibvs_law import ibvs_joint_velocity  # noqa: E402
+from drake_ibvs.control.ibvs_law import PUMA560_MAX_JOINT_VELOCITY, ibvs_joint_velocity  # noqa: E402
 from drake_ibvs.diagram.robot import (  # noqa: E402
     DEFAULT_CAMERAS,
     LED_RADIUS,
@@ -76,8 +77,12 @@ def _scenario_poses():
 
 
 CASE1, Q0, QG1, QG2 = _scenario_poses()
-GAIN_PERIOD = CASE1.controller.gain * CASE1.camera_period
-LIMITS = np.asarray(CASE1.controller.max_joint_velocity, float)
+#: The law of the rig study: gain 2 1/s with the PUMA-like joint-velocity limits, the
+#: scenarios' servo when the rig was chosen. With the scenarios' servo now (3.75 1/s, no limits)
+#: plain IBVS leaves the image on the default rig (the variant below).
+GAIN = 2.0
+GAIN_PERIOD = GAIN * CASE1.camera_period
+LIMITS = np.asarray(PUMA560_MAX_JOINT_VELOCITY, float)
 
 
 def planned_path(qa: np.ndarray, qb: np.ndarray, samples: int = 21, knot: int = 0) -> np.ndarray:
@@ -215,7 +220,7 @@ def direct_run(cams, q_goal, law=None, duration: float = 6.0) -> dict[str, float
         border (negative: a field-of-view exit); ``final_joint_error_rad``, max |q - q_goal|.
     """
     law = law or {}
-    gain = law.get("gain", CASE1.controller.gain)
+    gain = law.get("gain", GAIN)
     limits = law.get("limits", LIMITS)
     rows = law.get("rows")
     at = law.get("jacobian_at", "current")
@@ -342,8 +347,9 @@ def main(argv: list[str] | None = None) -> int:
     right_only[2 * len(KEY["initial"]) :] = True
     variants = {}
     for name, law in (
-        ("scenario law (gain 2, limits)", {}),
+        ("study law (gain 2, limits)", {}),
         ("no joint-velocity limits", {"limits": None}),
+        ("scenarios' servo (3.75, no limits)", {"gain": CASE1.controller.gain, "limits": None}),
         ("gain 5, no limits", {"gain": 5.0, "limits": None}),
         ("right camera only", {"rows": right_only}),
         ("J at the goal, constant (true-desired)", {"jacobian_at": "desired"}),
