@@ -42,9 +42,10 @@ plant:
 controller:
   # The paper gives neither its gain nor joint-velocity limits; its simulation is the ideal
   # joint-velocity loop of eq. 12. With 3.75 1/s and no limits plain IBVS leaves the image in
-  # both cases as in Figs. 7a and 8a, and the planned runs converge in view; every gain in
-  # 3.6-3.9 does both (benchmarks/README.md, "simulation.py"). With PUMA-like limits
-  # (--gain 2 --max-joint-velocity 1 1 1 2 2 2) plain stereo IBVS stays in view.
+  # both cases as in Figs. 7a and 8a, and the planned runs converge in view; of the gains
+  # swept, 3.6, 3.75 and 3.9 do both; 3.5 leaves case 2 in view, 4 misses the case-1 planned
+  # target on two of five seeds (benchmarks/README.md, "simulation.py").
+  # With PUMA-like limits (--gain 2 --max-joint-velocity 1 1 1 2 2 2) plain IBVS stays in view.
   gain: 3.75
   feedforward: true
   max_joint_velocity: []
