@@ -46,6 +46,7 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from drake_ibvs.control.ibvs_law import PUMA560_MAX_JOINT_VELOCITY  # noqa: E402
 from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS  # noqa: E402
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "simulation.json"
@@ -62,7 +63,7 @@ DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 #: 8a; with PUMA-like limits (2 1/s, 1 1 1 2 2 2 rad/s) plain stereo IBVS stays in view.
 SERVOS: dict[str, dict[str, Any]] = {
     "scenario": {},
-    "puma-limits": {"gain": 2.0, "max_joint_velocity": [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]},
+    "puma-limits": {"gain": 2.0, "max_joint_velocity": list(PUMA560_MAX_JOINT_VELOCITY)},
 }
 #: The issue's acceptance rows: planned + broyden and direct + true (J at the current q). The
 #: other rows (planned + the scenario's rls, direct with the goal's J or the mean J) are
