@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 
 from drake_ibvs.control import (
+    GainSchedule,
+    damped_least_squares,
     damped_pseudo_inverse,
     ibvs_joint_velocity,
     scale_to_limits,
@@ -27,6 +29,24 @@ def test_exact_law_for_error_in_range(J):
     # The default damping (1 px/rad) changes a well-conditioned law by < 1e-4.
     q_dot_dls = ibvs_joint_velocity(J, s, s_star, gain=3.0)
     np.testing.assert_allclose(q_dot_dls, -3.0 * dq, rtol=1e-4)
+
+
+def test_gain_schedule_lowers_the_gain_near_the_goal_only(J):
+    schedule = GainSchedule(far=3.75, at_goal=2.0, error_scale_px=10.0)
+    assert schedule(0.0) == pytest.approx(2.0)
+    assert schedule(10.0) == pytest.approx(3.75 - 1.75 * np.exp(-1.0))
+    assert schedule(1e3) == pytest.approx(3.75)
+    dq = np.array([0.1, -0.2, 0.05, 0.3, -0.1, 0.2])
+    s_star = np.random.default_rng(1).uniform(0, 300, size=4 * M)
+    for scale in (1e-3, 1.0, 30.0):  # the error is scaled, the direction kept
+        s = s_star + J @ (scale * dq)
+        rms = np.sqrt(np.mean((s - s_star) ** 2))
+        q_dot = ibvs_joint_velocity(J, s, s_star, gain=schedule, damping=0.0)
+        np.testing.assert_allclose(q_dot, -schedule(rms) * scale * dq, rtol=1e-10)
+    with pytest.raises(DrakeIbvsError, match="at_goal"):
+        GainSchedule(far=3.75, at_goal=0.0, error_scale_px=10.0)
+    with pytest.raises(DrakeIbvsError, match="error_scale_px"):
+        GainSchedule(far=3.75, at_goal=2.0, error_scale_px=float("nan"))
 
 
 def test_feedforward_term(J):
@@ -86,6 +106,23 @@ def test_damped_pseudo_inverse(J):
     assert np.all(np.isfinite(pinv))
     assert np.linalg.norm(pinv, 2) <= 1.0 / (2 * 1.0) + 1e-12
     np.testing.assert_array_equal(damped_pseudo_inverse(np.zeros((4 * M, N)), 0.0), 0.0)
+
+
+def test_damped_least_squares_applies_the_damped_pseudo_inverse(J):
+    b = np.random.default_rng(3).normal(size=J.shape[0]) * 10.0
+    for mu in (1.0, 30.0, 0.0):
+        np.testing.assert_allclose(
+            damped_least_squares(J, b, mu), damped_pseudo_inverse(J, mu) @ b, rtol=1e-9
+        )
+    # Rank-deficient J: the damped solve stays bounded and equals the SVD form.
+    J_sing = J.copy()
+    J_sing[:, 5] = 0.0
+    J_sing[:, 4] = J_sing[:, 3]
+    x = damped_least_squares(J_sing, b, 1.0)
+    np.testing.assert_allclose(x, damped_pseudo_inverse(J_sing, 1.0) @ b, rtol=1e-8, atol=1e-12)
+    assert x[5] == 0.0 and x[4] == pytest.approx(x[3])
+    with pytest.raises(DrakeIbvsError, match="damping"):
+        damped_least_squares(J, b, -1.0)
 
 
 @pytest.mark.parametrize(

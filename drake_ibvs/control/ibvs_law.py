@@ -17,11 +17,21 @@ estimate cannot command a huge velocity, while for sigma >> mu it equals the pse
 a relative error (mu / sigma)^2. Image Jacobians are ~1e2-1e3 px/rad, so mu = 1 px/rad changes
 the well-conditioned law by < 1e-4. ``damping=0`` gives the plain pseudo-inverse (singular values
 below the usual max(shape) * eps * sigma_max are dropped).
+
+Gain schedule. With pixel noise the command at the goal is J^+ lambda n: the arm jitters about
+the goal by an amount that grows with lambda (in the weak directions of J, ~1 / sigma_min rad
+per pixel). A :class:`GainSchedule` lowers the gain near the goal only,
+lambda(x) = lambda_goal + (lambda - lambda_goal) (1 - exp(-x / x0)) of the RMS image error x,
+the form of ViSP's adaptive gain (``vpAdaptiveGain``: lambda(0), lambda(inf) and the slope at 0,
+here (lambda - lambda_goal) / x0), used the other way round: a high gain far from the goal, a
+low one at it.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -30,7 +40,9 @@ from drake_ibvs.geometry.errors import DrakeIbvsError
 __all__ = [
     "DEFAULT_DAMPING",
     "DEFAULT_GAIN",
+    "GainSchedule",
     "PUMA560_MAX_JOINT_VELOCITY",
+    "damped_least_squares",
     "damped_pseudo_inverse",
     "ibvs_joint_velocity",
     "joint_velocity_limits",
@@ -135,11 +147,60 @@ def damped_pseudo_inverse(J: np.ndarray, damping: float = DEFAULT_DAMPING) -> np
     return (Vt.T * factors) @ U.T
 
 
+@dataclass(frozen=True)
+class GainSchedule:
+    """lambda(x) = at_goal + (far - at_goal) (1 - exp(-x / error_scale_px)) (module docstring).
+
+    Attributes:
+        far: lambda (1/s) for errors x >> error_scale_px.
+        at_goal: lambda (1/s) at zero error.
+        error_scale_px: x0 (pixels): at x = x0 the gain is 63 % of the way from at_goal to far.
+    """
+
+    far: float
+    at_goal: float
+    error_scale_px: float
+
+    def __post_init__(self) -> None:
+        for name in ("far", "at_goal", "error_scale_px"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise DrakeIbvsError(f"GainSchedule.{name} must be > 0, got {value}.")
+
+    def __call__(self, error_rms_px: float) -> float:
+        """lambda (1/s) at the RMS image error (pixels)."""
+        return self.far + (self.at_goal - self.far) * math.exp(-error_rms_px / self.error_scale_px)
+
+
+def damped_least_squares(
+    J: np.ndarray, b: np.ndarray, damping: float = DEFAULT_DAMPING
+) -> np.ndarray:
+    """x = J^+ b with the damped pseudo-inverse, without forming it.
+
+    For mu > 0 this solves the regularised normal equations (J^T J + mu^2 I) x = J^T b (one
+    N x N solve, a third of the cost of the SVD of :func:`damped_pseudo_inverse`, the same x);
+    for mu = 0 it applies the Moore-Penrose pseudo-inverse.
+
+    Args:
+        J: (m, N) matrix.
+        b: (m,) right-hand side.
+        damping: mu >= 0 (units of J).
+
+    Returns:
+        (N,) solution.
+    """
+    if damping <= 0.0 or not np.isfinite(damping):
+        return damped_pseudo_inverse(J, damping) @ b
+    normal = J.T @ J
+    normal.flat[:: normal.shape[0] + 1] += damping**2
+    return np.linalg.solve(normal, J.T @ b)
+
+
 def ibvs_joint_velocity(
     J: np.ndarray,
     s: np.ndarray,
     s_star: np.ndarray,
-    gain: float = DEFAULT_GAIN,
+    gain: float | GainSchedule = DEFAULT_GAIN,
     s_star_rate: np.ndarray | None = None,
     max_joint_velocity: float | Sequence[float] | np.ndarray | None = None,
     damping: float = DEFAULT_DAMPING,
@@ -155,7 +216,8 @@ def ibvs_joint_velocity(
         J: (4M, N) estimated image Jacobian (pixels / rad).
         s: (4M,) current features (pixels), NaN where invisible.
         s_star: (4M,) desired features s*(t) (pixels).
-        gain: lambda > 0 (1/s).
+        gain: lambda > 0 (1/s), or a :class:`GainSchedule` of the RMS of the used rows of
+            s - s*.
         s_star_rate: (4M,) ds*/dt (pixels/s) for the feed-forward term, or None.
         max_joint_velocity: None, a scalar or (N,) limits (rad/s).
         damping: mu >= 0 of the damped least-squares pseudo-inverse (pixels / rad).
@@ -170,12 +232,15 @@ def ibvs_joint_velocity(
         raise DrakeIbvsError(
             f"Expected J (4M, N), s and s* (4M,); got J {J.shape}, s {s.shape}, s* {s_star.shape}."
         )
-    if not gain > 0.0:
+    if not isinstance(gain, GainSchedule) and not gain > 0.0:
         raise DrakeIbvsError(f"The servo gain must be > 0 (1/s), got {gain}.")
     limits = joint_velocity_limits(max_joint_velocity, J.shape[1])
 
-    rows = np.isfinite(s) & np.isfinite(s_star) & np.all(np.isfinite(J), axis=1)
-    desired_rate = -gain * (s[rows] - s_star[rows])  # (r,) pixels/s
+    rows = np.isfinite(s) & np.isfinite(s_star) & np.isfinite(J).all(axis=1)
+    error = s[rows] - s_star[rows]  # (r,) pixels
+    if isinstance(gain, GainSchedule):
+        gain = gain(math.sqrt(error @ error / error.size) if error.size else math.inf)
+    desired_rate = -gain * error  # (r,) pixels/s
     if s_star_rate is not None:
         rate = np.asarray(s_star_rate, dtype=float)
         if rate.shape != s.shape:
@@ -184,5 +249,5 @@ def ibvs_joint_velocity(
         desired_rate = desired_rate + np.where(np.isfinite(feedforward), feedforward, 0.0)
     if not rows.any():
         return np.zeros(J.shape[1])
-    q_dot = damped_pseudo_inverse(J[rows], damping) @ desired_rate
+    q_dot = damped_least_squares(J[rows], desired_rate, damping)
     return scale_to_limits(q_dot, limits)

@@ -33,6 +33,8 @@ uncertainty, never beyond it.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
@@ -73,7 +75,8 @@ def _check_shapes(J: np.ndarray, ds: np.ndarray, dq: np.ndarray) -> None:
 
 
 def _excited(dq: np.ndarray, min_step: float) -> bool:
-    return bool(np.all(np.isfinite(dq)) and np.linalg.norm(dq) >= min_step)
+    squared = float(dq @ dq)  # inf or NaN when an entry is
+    return math.isfinite(squared) and squared >= min_step * min_step
 
 
 def broyden_update(
