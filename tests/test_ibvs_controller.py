@@ -98,18 +98,39 @@ def test_ports_and_defaults():
     np.testing.assert_array_equal(c.max_joint_velocity, [1, 1, 1, 2, 2, 2])
 
 
-@pytest.mark.parametrize("gain", [2.0, 5.0])
-def test_closed_loop_converges_at_the_rate_of_the_gain(gain):
+def error_ratios(controller: IbvsController, periods: int) -> np.ndarray:
+    """|q_{k+1} - q*| / |q_k - q*| over ``periods`` camera periods of the linear loop."""
     J_true = true_jacobian()
     q_star = Q0 + np.array([0.2, -0.1, 0.15, 0.3, -0.2, 0.1])
-    controller = IbvsController(M, gain=gain, max_joint_velocity=None, damping=0.0)
     simulator, integrator = build_loop(controller, J_true, features(J_true, q_star))
     errors = []
-    for k in range(1, 16):
+    for k in range(1, periods + 1):
         simulator.AdvanceTo(k * T)
         errors.append(np.linalg.norm(joint_positions(simulator, integrator) - q_star))
-    ratios = np.array(errors[1:]) / np.array(errors[:-1])
-    np.testing.assert_allclose(ratios, 1.0 - gain * T, rtol=1e-6)
+    return np.array(errors[1:]) / np.array(errors[:-1])
+
+
+@pytest.mark.parametrize("gain", [2.0, 5.0])
+def test_closed_loop_converges_at_the_rate_of_the_gain(gain):
+    controller = IbvsController(M, gain=gain, max_joint_velocity=None, damping=0.0)
+    np.testing.assert_allclose(error_ratios(controller, 15), 1.0 - gain * T, rtol=1e-6)
+
+
+def test_scheduled_gain_is_high_far_from_the_goal_and_low_at_it():
+    controller = IbvsController(
+        M,
+        gain=5.0,
+        gain_at_goal=1.0,
+        gain_error_scale_px=10.0,
+        max_joint_velocity=None,
+        damping=0.0,
+    )
+    ratios = error_ratios(controller, 39)
+    # Far away (an RMS image error of tens of px) the error shrinks by about 1 - 5 T per
+    # period, near the goal by 1 - 1 T.
+    assert ratios[0] == pytest.approx(1.0 - 5.0 * T, abs=0.01)
+    assert ratios[-1] == pytest.approx(1.0 - 1.0 * T, abs=0.005)
+    assert np.all(np.diff(ratios) >= -1e-9)  # the gain falls as the error does
 
 
 def test_exploration_then_servo_with_estimated_jacobian():
@@ -195,6 +216,9 @@ def test_exploration_command_is_output_without_reading_inputs():
     [
         {"gain": 0.0},
         {"gain": 10.0},  # gain * period = 1
+        {"gain_at_goal": 0.0},
+        {"gain_at_goal": 12.0},
+        {"gain_at_goal": 1.0, "gain_error_scale_px": 0.0},
         {"period": -0.1},
         {"damping": -1.0},
         {"max_joint_velocity": 0.0},

@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
-from drake_ibvs.systems.projected_stereo_features import ProjectedStereoFeatures
+from drake_ibvs.systems.projected_stereo_features import NOISE_BLOCK, ProjectedStereoFeatures
 from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
 
 OFFSETS = np.array(
@@ -95,6 +95,29 @@ def test_noise_bounded_reproducible_per_context_and_seed() -> None:
     assert np.any(a[0] != a[1])  # consecutive samples differ
     np.testing.assert_array_equal(a, np.round(a))
     assert np.abs(a - exact).max() <= 3.5 + 1e-12
+
+
+def test_noise_of_a_sample_depends_only_on_the_seed_and_the_sample_count() -> None:
+    left, right = _rig()
+    sys = ProjectedStereoFeatures(left, right, BodyIndex(1), OFFSETS, noise_px=3.0, seed=5)
+    poses = _poses(RigidTransform([0.0, 0.0, 0.5]))
+    count = NOISE_BLOCK + 10  # across a block boundary
+
+    def new_context(seed: int):
+        ctx = sys.CreateDefaultContext()
+        sys.set_seed(ctx, seed)
+        sys.GetInputPort("body_poses").FixValue(ctx, poses)
+        return ctx
+
+    def run(contexts) -> np.ndarray:  # (count, len(contexts), 4M), sampled in turns
+        return np.array([[_sample(sys, c)[0] for c in contexts] for _ in range(count)])
+
+    five, six = run([new_context(5)])[:, 0], run([new_context(6)])[:, 0]
+    turns = run([new_context(5), new_context(6)])
+    np.testing.assert_array_equal(turns[:, 0], five)
+    np.testing.assert_array_equal(turns[:, 1], six)
+    assert np.any(five != six)
+    assert np.any(five[0] != five[NOISE_BLOCK])  # the next block is new noise
 
 
 def test_out_of_view_not_seen() -> None:

@@ -28,7 +28,7 @@ features computed directly from the plant at the sample instant.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues
 
 from drake_ibvs.control.jacobian_update import (
     DEFAULT_FORGETTING,
@@ -39,13 +39,14 @@ from drake_ibvs.control.jacobian_update import (
     rls_update,
 )
 from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["BroydenJacobianEstimator"]
 
 _METHODS = ("broyden", "rls")
 
 
-class BroydenJacobianEstimator(LeafSystem):
+class BroydenJacobianEstimator(NoWitnessLeafSystem):
     """Sampled Broyden / RLS-with-forgetting estimator of the (4M, N) image Jacobian.
 
     Args:
@@ -191,8 +192,8 @@ class BroydenJacobianEstimator(LeafSystem):
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         s = np.asarray(self._features_port.Eval(context), dtype=float)
         q_now = np.asarray(self._q_port.Eval(context), dtype=float)
-        discrete_state.get_mutable_vector(self._q_hold_index).SetFromVector(q_now)
-        discrete_state.get_mutable_vector(self._have_hold_index).SetFromVector([1.0])
+        discrete_state.set_value(self._q_hold_index, q_now)
+        discrete_state.set_value(self._have_hold_index, [1.0])
         if self._q_delay_periods == 0:
             q = q_now
         elif context.get_discrete_state(self._have_hold_index).get_value()[0] > 0.5:
@@ -225,10 +226,10 @@ class BroydenJacobianEstimator(LeafSystem):
                 else:
                     J = broyden_update(J, ds, dq, self._broyden_step, min_step=self._min_joint_step)
 
-        discrete_state.get_mutable_vector(self._J_index).SetFromVector(J.ravel())
-        discrete_state.get_mutable_vector(self._P_index).SetFromVector(P.ravel())
+        discrete_state.set_value(self._J_index, J.ravel())
+        discrete_state.set_value(self._P_index, P.ravel())
         if not take_sample:  # keep the previous sample: measure slow motion over a longer baseline
             s, q = s_prev, q_prev
-        discrete_state.get_mutable_vector(self._s_prev_index).SetFromVector(s)
-        discrete_state.get_mutable_vector(self._q_prev_index).SetFromVector(q)
-        discrete_state.get_mutable_vector(self._have_prev_index).SetFromVector([1.0])
+        discrete_state.set_value(self._s_prev_index, s)
+        discrete_state.set_value(self._q_prev_index, q)
+        discrete_state.set_value(self._have_prev_index, [1.0])

@@ -13,7 +13,9 @@ Ports (M feature points, N joints):
 Every ``period`` s the held command is recomputed: while the exploration schedule is active
 it is the schedule's command (the inputs are not read); afterwards it is eq. 12,
 q_dot = J^+ (-gain (s - s*) + ds*/dt), scaled uniformly to the joint velocity limits; zero if the
-reference contains NaN.
+reference contains NaN. With ``gain_at_goal`` the gain follows a
+:class:`~drake_ibvs.control.ibvs_law.GainSchedule` of the RMS image error: ``gain`` far from
+the goal, ``gain_at_goal`` at it.
 """
 
 from __future__ import annotations
@@ -21,17 +23,19 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues
 
 from drake_ibvs.control.exploration import ExplorationSchedule
 from drake_ibvs.control.ibvs_law import (
     DEFAULT_DAMPING,
     DEFAULT_GAIN,
     PUMA560_MAX_JOINT_VELOCITY,
+    GainSchedule,
     ibvs_joint_velocity,
     joint_velocity_limits,
 )
 from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["IbvsController"]
 
@@ -40,12 +44,16 @@ __all__ = ["IbvsController"]
 _RELATIVE_TOLERANCE = 1e-9
 
 
-class IbvsController(LeafSystem):
+class IbvsController(NoWitnessLeafSystem):
     """Sampled IBVS controller with zero-order-hold joint velocity output.
 
     Args:
         num_points: M >= 1 feature points (per image).
-        gain: lambda (1/s), 0 < lambda * period < 1 (default 2 1/s: lambda dt = 0.2 at 0.1 s).
+        gain: lambda (1/s), 0 < lambda * period < 1 (default 2 1/s: lambda dt = 0.2 at 0.1 s);
+            with ``gain_at_goal``, the gain far from the goal.
+        gain_at_goal: None (constant gain) or lambda at zero image error (1/s), with the same
+            bound.
+        gain_error_scale_px: x0 of the schedule (pixels, > 0).
         period: controller / camera period (s).
         feedforward: add J^+ ds*/dt (reads ``reference_rate``).
         max_joint_velocity: None, a scalar or N limits (rad/s); default PUMA-560-like
@@ -67,6 +75,8 @@ class IbvsController(LeafSystem):
         exploration: ExplorationSchedule | None = None,
         damping: float = DEFAULT_DAMPING,
         num_joints: int = 6,
+        gain_at_goal: float | None = None,
+        gain_error_scale_px: float = 10.0,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -75,19 +85,31 @@ class IbvsController(LeafSystem):
             raise DrakeIbvsError(f"num_joints must be a positive integer, got {num_joints}.")
         if not (np.isfinite(period) and period > 0.0):
             raise DrakeIbvsError(f"The controller period must be > 0 (s), got {period}.")
-        if not (np.isfinite(gain) and gain > 0.0):
-            raise DrakeIbvsError(f"The servo gain must be > 0 (1/s), got {gain}.")
-        if gain * period >= 1.0:
+        for name, value in (("gain", gain), ("gain_at_goal", gain_at_goal)):
+            if value is None:
+                continue
+            if not (np.isfinite(value) and value > 0.0):
+                raise DrakeIbvsError(f"The servo {name} must be > 0 (1/s), got {value}.")
+            if value * period >= 1.0:
+                raise DrakeIbvsError(
+                    f"{name} * period = {value * period:.3g} must be < 1 for the sampled loop "
+                    f"(eq. 12) to converge without overshoot; use {name} < {1.0 / period:.3g} "
+                    "1/s."
+                )
+        if not (np.isfinite(gain_error_scale_px) and gain_error_scale_px > 0.0):
             raise DrakeIbvsError(
-                f"gain * period = {gain * period:.3g} must be < 1 for the sampled loop (eq. 12) "
-                f"to converge without overshoot; use gain < {1.0 / period:.3g} 1/s."
+                f"gain_error_scale_px must be > 0 (pixels), got {gain_error_scale_px}."
             )
         if not (np.isfinite(damping) and damping >= 0.0):
             raise DrakeIbvsError(f"The damping must be finite and >= 0, got {damping}.")
         self._num_points = int(num_points)
         self._num_joints = int(num_joints)
         self._num_features = 4 * self._num_points
-        self._gain = float(gain)
+        self._gain: float | GainSchedule = (
+            float(gain)
+            if gain_at_goal is None
+            else GainSchedule(float(gain), float(gain_at_goal), float(gain_error_scale_px))
+        )
         self._period = float(period)
         self._feedforward = bool(feedforward)
         self._limits = joint_velocity_limits(max_joint_velocity, self._num_joints)
@@ -129,8 +151,8 @@ class IbvsController(LeafSystem):
             )
 
     @property
-    def gain(self) -> float:
-        """lambda (1/s)."""
+    def gain(self) -> float | GainSchedule:
+        """lambda (1/s), or the :class:`GainSchedule` of the image error."""
         return self._gain
 
     @property
@@ -178,6 +200,4 @@ class IbvsController(LeafSystem):
         )
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
-        discrete_state.get_mutable_vector(self._command_index).SetFromVector(
-            self.compute_command(context)
-        )
+        discrete_state.set_value(self._command_index, self.compute_command(context))

@@ -45,7 +45,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, Context, EventStatus, LeafSystem, State
+from pydrake.systems.framework import BasicVector, Context, EventStatus, State
 
 from drake_ibvs.control.timing import (
     DEFAULT_MIN_DURATION,
@@ -55,6 +55,7 @@ from drake_ibvs.control.timing import (
 )
 from drake_ibvs.geometry import ESTIMATORS, DrakeIbvsError, PlanResult, plan_trajectory
 from drake_ibvs.geometry.validation import as_stereo_points, check_views
+from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["ImageTrajectoryPlanner", "PlannerMemory"]
 
@@ -113,7 +114,7 @@ class PlannerMemory:
         return self
 
 
-class ImageTrajectoryPlanner(LeafSystem):
+class ImageTrajectoryPlanner(NoWitnessLeafSystem):
     """Samples the features, plans once at ``plan_time`` and outputs s*(t) and ds*/dt.
 
     Args:

@@ -11,17 +11,20 @@ Ports
 Sampling and noise
 ------------------
 A periodic discrete update (``period``, offset 0: the first sample is at t = 0) evaluates the
-LED positions, runs :func:`drake_ibvs.vision.pinhole.stereo_measurement` and stores the result in
+LED positions, measures them with :func:`drake_ibvs.vision.pinhole.stereo_measurement` (a
+:class:`~drake_ibvs.vision.pinhole.CameraRig`) and stores the result in
 discrete state; the outputs read that state. Until the first sample, features are NaN and
 visibility 0.
 
-The noise lives in the context, not in the system: sample k draws from
-``np.random.default_rng([seed, k])`` (a ``SeedSequence`` of the two integers), where k is a
-counter in discrete state (group ``sample_count``) and ``seed`` is a numeric parameter of the
-context (default: the constructor's ``seed``; change it per context with :meth:`set_seed`).
-A context therefore replays the same noise every time it is simulated from the same initial
-state, two contexts never share a generator, and the noise of sample k does not depend on
-how many samples other contexts took.
+The noise lives in the context, not in the system: sample k adds row ``k % NOISE_BLOCK`` of
+the block ``np.random.default_rng([seed, k // NOISE_BLOCK]).uniform(-a, a, (NOISE_BLOCK, 2, M,
+2))`` (a ``SeedSequence`` of the two integers), where k is a counter in discrete state (group
+``sample_count``) and ``seed`` is a numeric parameter of the context (default: the
+constructor's ``seed``; change it per context with :meth:`set_seed`). The noise of sample k is
+thus a function of (seed, k) alone: a context replays the same noise every time it is
+simulated from the same initial state, and it does not depend on what other contexts did.
+The system keeps the last block it drew, a cache only (one generator per 64 samples instead
+of one per sample, which was a quarter of a sample's cost).
 """
 
 from __future__ import annotations
@@ -33,15 +36,19 @@ from numpy.typing import ArrayLike
 from pydrake.common.value import Value
 from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
-from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
+from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
+from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 
-__all__ = ["ProjectedStereoFeatures"]
+__all__ = ["NOISE_BLOCK", "ProjectedStereoFeatures"]
+
+#: Samples whose noise is drawn at once (module docstring).
+NOISE_BLOCK = 64
 
 
-class ProjectedStereoFeatures(LeafSystem):
+class ProjectedStereoFeatures(NoWitnessLeafSystem):
     """Pinhole projection of LED points into two cameras with rounding and uniform noise.
 
     Args:
@@ -95,6 +102,7 @@ class ProjectedStereoFeatures(LeafSystem):
                 raise DrakeIbvsError("left and right must be PinholeCamera instances.")
 
         self._cameras = (left, right)
+        self._rig = CameraRig(self._cameras)
         self._bodies = bodies
         # (body, LED selection) groups, computed once: _sample runs every camera period.
         self._groups = [(int(b), bodies == b) for b in np.unique(bodies)]
@@ -104,6 +112,7 @@ class ProjectedStereoFeatures(LeafSystem):
         self._respect_bounds = bool(respect_image_bounds)
         self._round = bool(round_to_pixels)
         self._num_points = m
+        self._noise_block: tuple[tuple[int, int], np.ndarray] | None = None  # a cache only
 
         self._poses_port = self.DeclareAbstractInputPort(
             "body_poses", Value[list[RigidTransform]]([])
@@ -156,20 +165,29 @@ class ProjectedStereoFeatures(LeafSystem):
         if int(seed) != seed or seed < 0 or seed >= 2**53:
             raise DrakeIbvsError(f"seed must be an integer in [0, 2**53), got {seed}.")
 
+    def _noise(self, seed: int, k: int) -> np.ndarray | None:
+        """(2, M, 2) pixel noise of sample k (module docstring), or None without noise."""
+        if self._noise_px == 0.0:
+            return None
+        block, row = divmod(k, NOISE_BLOCK)
+        cached = self._noise_block
+        if cached is None or cached[0] != (seed, block):
+            rng = np.random.default_rng([seed, block])
+            size = (NOISE_BLOCK, 2, self._num_points, 2)
+            cached = ((seed, block), rng.uniform(-self._noise_px, self._noise_px, size=size))
+            self._noise_block = cached
+        return cached[1][row]
+
     def _sample(self, context: Context, discrete_state: DiscreteValues) -> None:
-        poses = self._poses_port.Eval(context)
-        points_W = self.led_positions_W(poses)
+        points_W = self.led_positions_W(self._poses_port.Eval(context))
         seed = int(context.get_numeric_parameter(self._seed_index).GetAtIndex(0))
         k = int(context.get_discrete_state(self._count_index).GetAtIndex(0))
-        rng = np.random.default_rng([seed, k])
-        features, visibility = stereo_measurement(
-            self._cameras,
+        features, visibility = self._rig.measure(
             points_W,
-            self._noise_px,
-            rng,
+            self._noise(seed, k),
             round_to_pixels=self._round,
             respect_bounds=self._respect_bounds,
         )
-        discrete_state.get_mutable_vector(self._features_index).SetFromVector(features)
-        discrete_state.get_mutable_vector(self._visibility_index).SetFromVector(visibility)
-        discrete_state.get_mutable_vector(self._count_index).SetAtIndex(0, float(k + 1))
+        discrete_state.set_value(self._features_index, features)
+        discrete_state.set_value(self._visibility_index, visibility)
+        discrete_state.set_value(self._count_index, [k + 1.0])

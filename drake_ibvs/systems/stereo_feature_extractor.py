@@ -36,10 +36,11 @@ from pydrake.geometry import (
     RenderCameraCore,
 )
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import Context, DiscreteValues, LeafSystem
+from pydrake.systems.framework import Context, DiscreteValues
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 from drake_ibvs.vision.blobs import detect_colored_blobs, reference_hues
 from drake_ibvs.vision.pinhole import PinholeCamera
 
@@ -109,7 +110,7 @@ def make_rgbd_sensor(
     )
 
 
-class StereoFeatureExtractor(LeafSystem):
+class StereoFeatureExtractor(NoWitnessLeafSystem):
     """Colour-blob LED centroids in a left and a right image, sampled periodically.
 
     Args:
@@ -166,5 +167,5 @@ class StereoFeatureExtractor(LeafSystem):
         left = self._left_port.Eval(context)
         right = self._right_port.Eval(context)
         features, visibility = self.extract(left.data, right.data)
-        discrete_state.get_mutable_vector(self._features_index).SetFromVector(features)
-        discrete_state.get_mutable_vector(self._visibility_index).SetFromVector(visibility)
+        discrete_state.set_value(self._features_index, features)
+        discrete_state.set_value(self._visibility_index, visibility)

@@ -41,9 +41,10 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
-from pydrake.systems.framework import BasicVector, Context, LeafSystem
+from pydrake.systems.framework import BasicVector, Context
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 from drake_ibvs.vision.pinhole import PinholeCamera
 
 __all__ = ["JACOBIAN_POLICIES", "TrueImageJacobian", "pinhole_projection_jacobian"]
@@ -82,7 +83,7 @@ def pinhole_projection_jacobian(
     return J.reshape(2 * m, -1)
 
 
-class TrueImageJacobian(LeafSystem):
+class TrueImageJacobian(NoWitnessLeafSystem):
     """GROUND-TRUTH BASELINE: the exact stereo image Jacobian ds/dq from the model.
 
     Only for the "true Jacobian" baseline (module docstring); the paper's method estimates J

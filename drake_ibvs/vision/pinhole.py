@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
-__all__ = ["PinholeCamera", "rpy_to_rotation", "stereo_measurement"]
+__all__ = ["CameraRig", "PinholeCamera", "rpy_to_rotation", "stereo_measurement"]
 
 
 def rpy_to_rotation(rpy: ArrayLike) -> np.ndarray:
@@ -291,28 +291,93 @@ def stereo_measurement(
         raise DrakeIbvsError(f"stereo_measurement: noise_px must be >= 0, got {noise_px}.")
     if noise_px > 0 and rng is None:
         raise DrakeIbvsError("stereo_measurement: noise_px > 0 needs a numpy Generator rng.")
-    if len(cameras) == 0:
-        raise DrakeIbvsError("stereo_measurement: at least one camera is needed.")
-    p_W = np.asarray(points_W, dtype=float).reshape(-1, 3)
-    n_cam, m = len(cameras), p_W.shape[0]
-    noise = (
-        rng.uniform(-noise_px, noise_px, size=(n_cam, m, 2))
-        if noise_px > 0
-        else np.zeros((n_cam, m, 2))
-    )
-    features = np.empty((n_cam, m, 2))
-    visibility = np.empty((n_cam, m))
-    for c, cam in enumerate(cameras):
-        uv_true, _ = cam.project(p_W)
-        seen = cam.in_image(uv_true) if respect_bounds else np.all(np.isfinite(uv_true), axis=1)
-        uv = uv_true + noise[c]
+    rig = CameraRig(cameras)
+    noise = None
+    if noise_px > 0:
+        m = np.asarray(points_W).reshape(-1, 3).shape[0]
+        noise = rng.uniform(-noise_px, noise_px, size=(len(rig), m, 2))
+    return rig.measure(points_W, noise, round_to_pixels, respect_bounds)
+
+
+class CameraRig:
+    """N cameras that measure together: :func:`stereo_measurement` with the cameras stacked.
+
+    The rig stacks the cameras' poses and intrinsics once, so that one measurement of the rig
+    is a handful of array operations on (N, M, ...) arrays whatever N (a simulated camera
+    measures every period).
+
+    Args:
+        cameras: N >= 1 cameras (2 for the stereo rig: left, right).
+
+    Raises:
+        DrakeIbvsError: no camera, or one that is not a :class:`PinholeCamera`.
+    """
+
+    def __init__(self, cameras: Sequence[PinholeCamera]) -> None:
+        cameras = tuple(cameras)
+        if len(cameras) == 0:
+            raise DrakeIbvsError("stereo_measurement: at least one camera is needed.")
+        if not all(isinstance(cam, PinholeCamera) for cam in cameras):
+            raise DrakeIbvsError("stereo_measurement: cameras must be PinholeCamera instances.")
+        self.cameras = cameras
+        self._R_CW_T = np.stack([cam._R_CW_T for cam in cameras])  # (N, 3, 3)
+        self._p_CW = np.stack([cam._X_CW[:3, 3] for cam in cameras])[:, None, :]  # (N, 1, 3)
+        self._focal = np.array([[cam.fx, cam.fy] for cam in cameras])[:, None, :]  # (N, 1, 2)
+        self._centre = np.array([[cam.cx, cam.cy] for cam in cameras])[:, None, :]  # (N, 1, 2)
+        self._size = np.array([[cam.width, cam.height] for cam in cameras], dtype=float)[
+            :, None, :
+        ]  # (N, 1, 2)
+
+    def __len__(self) -> int:
+        return len(self.cameras)
+
+    def project(self, points_W: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`PinholeCamera.project` for every camera.
+
+        Args:
+            points_W: (M, 3) points in the world frame, metres.
+
+        Returns:
+            uv: (N, M, 2) pixels; NaN for points with depth <= 0.
+            depth: (N, M) z in each camera frame, metres.
+        """
+        p_W = np.asarray(points_W, dtype=float).reshape(-1, 3)
+        p_C = p_W @ self._R_CW_T + self._p_CW  # (N, M, 3)
+        depth = p_C[..., 2]
+        in_front = depth > 0
+        # Points at or behind a camera centre divide by NaN: NaN pixels, and no warning.
+        divisor = depth if in_front.all() else np.where(in_front, depth, np.nan)
+        uv = self._focal * p_C[..., :2] / divisor[..., None] + self._centre
+        return uv, depth
+
+    def in_image(self, uv: np.ndarray) -> np.ndarray:
+        """:meth:`PinholeCamera.in_image` for every camera: uv (N, M, 2) -> (N, M) bool."""
+        return ((uv >= -0.5) & (uv < self._size - 0.5)).all(axis=-1)
+
+    def measure(
+        self,
+        points_W: ArrayLike,
+        noise: np.ndarray | None = None,
+        round_to_pixels: bool = True,
+        respect_bounds: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One measurement of the rig (:func:`stereo_measurement`) with the given noise.
+
+        Args:
+            points_W: (M, 3) feature points in the world, metres.
+            noise: (N, M, 2) pixel noise added to the true projections, or None.
+            round_to_pixels, respect_bounds: as :func:`stereo_measurement`.
+
+        Returns:
+            features (2 N M,) and visibility (N M,), as :func:`stereo_measurement`.
+        """
+        uv_true, depth = self.project(points_W)
+        seen = self.in_image(uv_true) if respect_bounds else depth > 0
+        uv = uv_true if noise is None else uv_true + noise
         if round_to_pixels:
             uv = np.rint(uv)
         if respect_bounds:
-            lo = 0.0 if round_to_pixels else -0.5
-            hi = np.array([cam.width, cam.height]) - (1.0 if round_to_pixels else 0.5)
+            lo, hi = (0.0, self._size - 1.0) if round_to_pixels else (-0.5, self._size - 0.5)
             uv = np.minimum(np.maximum(uv, lo), hi)  # = np.clip, without its overhead
         uv[~seen] = np.nan
-        features[c] = uv
-        visibility[c] = seen
-    return features.reshape(-1), visibility.reshape(-1)
+        return uv.reshape(-1), seen.reshape(-1).astype(float)
