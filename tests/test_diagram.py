@@ -277,6 +277,8 @@ def test_command_controller_options_decide_whether_direct_ibvs_leaves_the_image(
     [
         (["--gain", "12"], "gain * camera_period must be < 1"),
         (["--gain", "-1"], "gain must be > 0"),
+        (["--gain-at-goal", "-1"], "gain_at_goal must be > 0 (1/s) or 0 for a constant gain"),
+        (["--gain-at-goal", "11"], "gain_at_goal * camera_period must be < 1"),
         (["--max-joint-velocity", "1", "2"], "6 positive limits"),
         (["--max-joint-velocity", "fast"], "six numbers"),
     ],

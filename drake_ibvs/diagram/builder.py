@@ -553,6 +553,8 @@ def build_diagram(
             exploration=schedule,
             damping=ctrl.damping,
             num_joints=n,
+            gain_at_goal=ctrl.gain_at_goal or None,
+            gain_error_scale_px=ctrl.gain_error_scale_px,
         ),
     )
     builder.Connect(s_port, controller.GetInputPort("features"))

@@ -131,10 +131,16 @@ class ControllerConfig:
     """``IbvsController`` settings (eq. 12).
 
     The defaults are the paper scenarios' servo: the ideal joint-velocity loop of eq. 12 with
-    no limits, at the gain that reproduces Figs. 7a and 8a (the paper gives neither).
+    no limits, at the gain that reproduces Figs. 7a and 8a (the paper gives neither), lowered
+    near the goal, where the pixel noise sets the final joint error.
 
     Attributes:
-        gain: lambda (1/s); lambda * camera_period < 1.
+        gain: lambda (1/s); lambda * camera_period < 1. With ``gain_at_goal``, the gain far
+            from the goal.
+        gain_at_goal: lambda at zero image error (1/s), same bound; 0 for a constant gain
+            (``drake_ibvs.control.ibvs_law.GainSchedule``).
+        gain_error_scale_px: the RMS image error (pixels) over which the gain rises from
+            ``gain_at_goal`` to ``gain`` (63 % of the way at this error).
         feedforward: add J^+ ds*/dt.
         max_joint_velocity: per-joint limits (rad/s), uniform scaling; one value for all
             joints; [] for none (e.g. PUMA-like: [1, 1, 1, 2, 2, 2]).
@@ -142,6 +148,8 @@ class ControllerConfig:
     """
 
     gain: float = 3.75
+    gain_at_goal: float = 2.0
+    gain_error_scale_px: float = 10.0
     feedforward: bool = True
     max_joint_velocity: list[float] = field(default_factory=list)
     damping: float = 1.0
@@ -312,16 +320,27 @@ class Scenario:
                 f"limits (rad/s), one for all joints, or [] for none, got "
                 f"{self.controller.max_joint_velocity}."
             )
-        if not (np.isfinite(self.controller.gain) and self.controller.gain > 0):
+        gains = [("gain", self.controller.gain)]
+        if self.controller.gain_at_goal != 0:
+            gains.append(("gain_at_goal", self.controller.gain_at_goal))
+        for key, value in gains:
+            if not (np.isfinite(value) and value > 0):
+                raise DrakeIbvsError(
+                    f"scenario {self.name!r}: controller.{key} must be > 0 (1/s)"
+                    + (" or 0 for a constant gain" if key == "gain_at_goal" else "")
+                    + f", got {value}."
+                )
+            if value * self.camera_period >= 1.0:
+                raise DrakeIbvsError(
+                    f"scenario {self.name!r}: controller.{key} * camera_period must be < 1 "
+                    f"(eq. 12), got {value} * {self.camera_period}; use a gain below "
+                    f"{1.0 / self.camera_period:g} 1/s."
+                )
+        scale = self.controller.gain_error_scale_px
+        if not (np.isfinite(scale) and scale > 0):
             raise DrakeIbvsError(
-                f"scenario {self.name!r}: controller.gain must be > 0 (1/s), got "
-                f"{self.controller.gain}."
-            )
-        if self.controller.gain * self.camera_period >= 1.0:
-            raise DrakeIbvsError(
-                f"scenario {self.name!r}: controller.gain * camera_period must be < 1 (eq. 12), "
-                f"got {self.controller.gain} * {self.camera_period}; use a gain below "
-                f"{1.0 / self.camera_period:g} 1/s."
+                f"scenario {self.name!r}: controller.gain_error_scale_px must be > 0 (pixels), "
+                f"got {scale}."
             )
         ratio = self.camera_period / self.plant.time_step
         if abs(ratio - round(ratio)) > 1e-9 * ratio:

@@ -75,8 +75,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="LAMBDA",
-        help="IBVS gain lambda (1/s; lambda * camera period < 1) (default: the scenario's; the "
-        "paper scenarios: 3.75)",
+        help="IBVS gain lambda (1/s; lambda * camera period < 1), far from the goal when the "
+        "gain is scheduled (default: the scenario's; the paper scenarios: 3.75)",
+    )
+    parser.add_argument(
+        "--gain-at-goal",
+        type=float,
+        default=None,
+        metavar="LAMBDA",
+        help="IBVS gain at zero image error (1/s), rising to --gain over the scenario's "
+        "controller.gain_error_scale_px; 0 for a constant gain (default: the scenario's; the "
+        "paper scenarios: 2)",
     )
     parser.add_argument(
         "--max-joint-velocity",
@@ -121,7 +130,7 @@ def _run(args: argparse.Namespace) -> int:
     from drake_ibvs.diagram.simulate import simulate
 
     scenario = _with_controller_options(
-        load_scenario(args.scenario), args.gain, args.max_joint_velocity
+        load_scenario(args.scenario), args.gain, args.max_joint_velocity, args.gain_at_goal
     )
     meshcat = None
     if args.meshcat:
@@ -176,12 +185,18 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _with_controller_options(
-    scenario: Scenario, gain: float | None, max_joint_velocity: list[str] | None
+    scenario: Scenario,
+    gain: float | None,
+    max_joint_velocity: list[str] | None,
+    gain_at_goal: float | None = None,
 ) -> Scenario:
-    """``scenario`` with the ``--gain`` and ``--max-joint-velocity`` overrides applied."""
+    """``scenario`` with the ``--gain``, ``--gain-at-goal`` and ``--max-joint-velocity``
+    overrides applied."""
     controller = dataclasses.replace(scenario.controller)
     if gain is not None:
         controller.gain = gain
+    if gain_at_goal is not None:
+        controller.gain_at_goal = gain_at_goal
     if max_joint_velocity is not None:
         if [v.lower() for v in max_joint_velocity] == ["none"]:
             controller.max_joint_velocity = []

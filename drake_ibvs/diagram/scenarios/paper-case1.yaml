@@ -47,6 +47,12 @@ controller:
   # target on two of five seeds (benchmarks/README.md, "simulation.py").
   # With PUMA-like limits (--gain 2 --max-joint-velocity 1 1 1 2 2 2) plain IBVS stays in view.
   gain: 3.75
+  # Near the goal the +-3 px noise, not the gain, sets the final joint error: the gain falls to
+  # 2 1/s there (lambda = 2 + 1.75 (1 - exp(-rms / 10 px))); at 3.75 throughout the case-1
+  # planned + broyden error was within 0.02 rad on 42 of 60 seeds, with this on 51 of 60, and
+  # the direct runs still leave the image (benchmarks/README.md, "simulation.py").
+  gain_at_goal: 2.0
+  gain_error_scale_px: 10.0
   feedforward: true
   max_joint_velocity: []
   damping: 1.0
