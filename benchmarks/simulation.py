@@ -14,14 +14,14 @@ field-of-view exit or the scenario's duration with ``simulate``; the summary key
 reason and, for planned runs, the planner's latency and the error of its views against the
 ground truth (DESIGN.md §2, from the model: analysis only).
 (b) Speed: paper-case1, projected and rendered features: the real-time factor end to end (the
-scenario's planned run again, alone, planning included) and in steady state (simulated time per
-wall-clock second over windows after the plan, and per CPU second of the process), against the
-bare plant (the same MultibodyPlant + SceneGraph + work cell, same time step, alone, with
-constant gravity-holding actuation) over the same simulated time (CPU); for information also
-the plant + joint servo holding still. Every steady-state timing is the minimum over repeats
-because the machine may be shared. A real-time factor is simulated over wall-clock time, so the
-targets use wall time; the CPU figure (``time.process_time``) adds the software renderer's
-worker threads and is recorded and reported beside it.
+scenario's planned run again, alone, planning included, best of the repeats) and in steady
+state (simulated time per wall-clock second over windows after the plan, and per CPU second of
+the process), against the bare plant (the same MultibodyPlant + SceneGraph + work cell, same
+time step, alone, with constant gravity-holding actuation) over the same simulated time (CPU);
+for information also the plant + joint servo holding still. Every steady-state timing is the
+minimum over repeats because the machine may be shared. A real-time factor is simulated over
+wall-clock time, so the targets use wall time; the CPU figure (``time.process_time``) adds the
+software renderer's worker threads and is recorded and reported beside it.
 
 See benchmarks/README.md ("simulation.py") for the targets. Failing planned runs save the
 planner's exact inputs (``drake-ibvs plan`` JSON) under ``/tmp/planner_failures/``.
@@ -59,11 +59,18 @@ TARGET_RATIO = 2.0
 # The direct baseline with each ground-truth J: at the current q, at the goal, their mean.
 DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 #: Controller overrides of the matrix's servo variants. The paper gives neither its gain nor
-#: joint-velocity limits. The scenarios' servo (3.75 1/s, no limits) reproduces Figs. 7a and
-#: 8a; with PUMA-like limits (2 1/s, 1 1 1 2 2 2 rad/s) plain stereo IBVS stays in view.
+#: joint-velocity limits. The scenarios' servo (3.75 1/s falling to 2 1/s at the goal, no
+#: limits) reproduces Figs. 7a and 8a; "constant-gain" is it without the fall (3.75 1/s
+#: throughout); with PUMA-like limits (2 1/s, 1 1 1 2 2 2 rad/s) plain stereo IBVS stays in
+#: view.
 SERVOS: dict[str, dict[str, Any]] = {
     "scenario": {},
-    "puma-limits": {"gain": 2.0, "max_joint_velocity": list(PUMA560_MAX_JOINT_VELOCITY)},
+    "constant-gain": {"gain_at_goal": 0.0},
+    "puma-limits": {
+        "gain": 2.0,
+        "gain_at_goal": 0.0,
+        "max_joint_velocity": list(PUMA560_MAX_JOINT_VELOCITY),
+    },
 }
 #: The issue's acceptance rows: planned + broyden and direct + true (J at the current q). The
 #: other rows (planned + the scenario's rls, direct with the goal's J or the mean J) are
@@ -463,19 +470,28 @@ def timing(
     }
 
 
-def end_to_end(name: str, features: str, renderer: str | None, seed: int) -> dict[str, Any]:
+def end_to_end(
+    name: str, features: str, renderer: str | None, seed: int, repeats: int = 3
+) -> dict[str, Any]:
     """The real-time factor of the scenario's own planned run (exploration, planning, servo
     and the per-period monitor; build excluded), run alone after the matrix so that no
-    parallel run shares the cores."""
+    parallel run shares the cores; the best of ``repeats`` identical runs (timeit's rule: the
+    fastest run is the one least disturbed by the rest of the machine)."""
     from drake_ibvs.diagram.scenario import load_scenario
     from drake_ibvs.diagram.simulate import simulate
 
     scenario = load_scenario(name)
-    summary = simulate(scenario, features=features, renderer=renderer, seed=seed)
+    runs = [
+        simulate(scenario, features=features, renderer=renderer, seed=seed)
+        for _ in range(max(1, repeats))
+    ]
+    rtfs = [run.sim_time_s / run.wall_time_s for run in runs]
     return {
-        "end_to_end_rtf": summary.sim_time_s / summary.wall_time_s,
+        "end_to_end_rtf": max(rtfs),
+        "end_to_end_rtf_median": float(np.median(rtfs)),
+        "end_to_end_repeats": len(runs),
         "end_to_end_run": f"planned+{scenario.jacobian}",
-        "end_to_end_converged": summary.converged,
+        "end_to_end_converged": all(run.converged for run in runs),
     }
 
 
@@ -590,8 +606,9 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         default=list(SERVOS),
         choices=list(SERVOS),
-        help="controller variants: the scenario's (gain 3.75, no limits) and puma-limits "
-        "(gain 2, joint-velocity limits 1 1 1 2 2 2 rad/s)",
+        help="controller variants: the scenario's (gain 3.75 falling to 2 at the goal, no "
+        "limits), constant-gain (3.75 throughout) and puma-limits (gain 2, joint-velocity "
+        "limits 1 1 1 2 2 2 rad/s)",
     )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--jobs", type=int, default=1, help="parallel acceptance runs")
@@ -637,7 +654,7 @@ def main(argv: list[str] | None = None) -> int:
             window = args.window if features == "projected" else min(args.window, 2.0)
             reps = args.repeats if features == "projected" else min(args.repeats, 2)
             t = timing("paper-case1", features, renderer, window, reps)
-            t.update(end_to_end("paper-case1", features, renderer, args.seeds[0]))
+            t.update(end_to_end("paper-case1", features, renderer, args.seeds[0], reps))
             timings.append(t)
 
     targets = _targets(rows)
