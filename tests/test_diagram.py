@@ -206,6 +206,13 @@ def _parse(argv):
     return parser.parse_args(argv)
 
 
+def test_command_takes_random_tasks_by_seed(capsys):
+    assert simulate_command._load("random-3").name == "random-3"
+    assert simulate_command.run(_parse(["random-x"])) == 2
+    err = capsys.readouterr().err
+    assert "random-N, N a seed >= 0" in err and "Traceback" not in err
+
+
 def test_command_unknown_scenario_is_a_clear_error(capsys):
     assert simulate_command.run(_parse(["no-such-scenario"])) == 2
     out, err = capsys.readouterr()

@@ -12,6 +12,7 @@ __all__ = [
     "image_error_rms",
     "in_image",
     "max_joint_error",
+    "pose_error",
     "segment_distance",
     "split_stereo",
 ]
@@ -40,6 +41,19 @@ def image_error_rms(s: np.ndarray, s_goal: np.ndarray) -> np.ndarray | float:
 def max_joint_error(q: np.ndarray, q_goal: np.ndarray) -> float:
     """max_i |q_i - q_goal_i| (rad) of a (6,) joint vector."""
     return float(np.max(np.abs(np.asarray(q, dtype=float) - np.asarray(q_goal, dtype=float))))
+
+
+def pose_error(X: np.ndarray, X_goal: np.ndarray) -> tuple[float, float]:
+    """(distance, rotation angle in rad) between two poses (4, 4).
+
+    The measure of a visual task: the PUMA reaches one gripper pose with several joint vectors
+    (near the wrist singularity q5 = 0, joints 4 and 6 trade off), so a run can match the goal
+    image while ``max_joint_error`` is large.
+    """
+    X, X_goal = np.asarray(X, dtype=float), np.asarray(X_goal, dtype=float)
+    distance = float(np.linalg.norm(X[:3, 3] - X_goal[:3, 3]))
+    cos_angle = (np.trace(X[:3, :3].T @ X_goal[:3, :3]) - 1.0) / 2.0
+    return distance, float(np.arccos(np.clip(cos_angle, -1.0, 1.0)))
 
 
 def segment_distance(points: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:

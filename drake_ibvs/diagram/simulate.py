@@ -364,6 +364,23 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
         "servo_start_s": handles.planner.get_plan_start_time(planner_context),
         "exploration_views": int(len(handles.planner.get_exploration_views(planner_context))),
     }
+    # The tool pose reached (ground truth, for analysis): the PUMA has several joint vectors
+    # for one gripper pose, so final_joint_error_rad alone can miss a reached goal.
+    plant, robot = handles.plant, handles.robot
+    final_q = plant.GetPositions(plant.GetMyContextFromRoot(context), robot.arm)
+    scratch = plant.CreateDefaultContext()
+    tool_poses = []
+    for q in (final_q, handles.goal_q):
+        plant.SetPositions(scratch, robot.arm, q)
+        tool_poses.append(
+            plant.CalcRelativeTransform(scratch, plant.world_frame(), robot.tool_frame)
+        )
+    distance, angle = metrics.pose_error(*(X.GetAsMatrix4() for X in tool_poses))
+    details.update(
+        final_q=[float(v) for v in final_q],
+        final_tool_position_error_mm=1000.0 * distance,
+        final_tool_rotation_error_deg=float(np.degrees(angle)),
+    )
     if plan is not None:
         details.update(
             plan_method=plan.method,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import sys
 from pathlib import Path
 
@@ -24,7 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario",
         metavar="SCENARIO",
-        help="built-in scenario name (paper-case1, paper-case2) or a scenario YAML path",
+        help="built-in scenario name (paper-case1, paper-case2), random-N (random task N: "
+        "paper-case1 with another initial and goal pose, drake_ibvs.diagram.tasks) or a "
+        "scenario YAML path",
     )
     parser.add_argument(
         "--reference",
@@ -125,12 +128,26 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
 
-def _run(args: argparse.Namespace) -> int:
+def _load(name: str) -> Scenario:
+    """A built-in scenario, ``random-N`` (:func:`~drake_ibvs.diagram.tasks.random_task`) or a
+    YAML file."""
     from drake_ibvs.diagram.scenario import load_scenario
+
+    match = re.fullmatch(r"random-(\d+)", name)
+    if match and not Path(name).exists():
+        from drake_ibvs.diagram.tasks import random_task
+
+        return random_task(int(match.group(1)))
+    if name.startswith("random-") and not Path(name).exists():
+        raise DrakeIbvsError(f"scenario {name!r}: a random task is random-N, N a seed >= 0.")
+    return load_scenario(name)
+
+
+def _run(args: argparse.Namespace) -> int:
     from drake_ibvs.diagram.simulate import simulate
 
     scenario = _with_controller_options(
-        load_scenario(args.scenario), args.gain, args.max_joint_velocity, args.gain_at_goal
+        _load(args.scenario), args.gain, args.max_joint_velocity, args.gain_at_goal
     )
     meshcat = None
     if args.meshcat:

@@ -1,0 +1,150 @@
+"""Random servoing tasks like the paper's: large pose discrepancy, the gripper in view.
+
+:func:`random_task` draws an initial and a goal arm pose near the paper's (each joint within
+``joint_spread_rad`` of ``paper-case1``'s initial pose and of one of the two paper goals) and
+keeps the first pair that makes a task of the paper's kind, judged with the true model (the
+task's specification, like the scenarios' goal image; nothing of it reaches the servo):
+
+* every LED is in both images, ``margin_px`` inside the border, at the initial pose, at each
+  pose of the exploratory motions (every joint out by +-``amplitude_rad``) and along the ideal
+  straight path between the two gripper poses (the knot LED on the segment, the orientation
+  on the geodesic: the path the planner synthesises, DESIGN.md §2), so a perfect planned run
+  could stay in view;
+* the gripper moves at least ``min_distance_m`` (the LED centroid) and turns at least
+  ``min_rotation_deg`` (the flange), like the paper's 366 mm / 71 deg and 384 mm / 90 deg;
+* the wrist is bent by at least ``min_wrist_bend_deg`` (|q5|) at both poses: at q5 = 0 joints
+  4 and 6 turn about one axis, a gripper pose has a continuum of joint vectors, and a run
+  that reaches the goal pose can end a radian away from ``goal_q`` in joints 4 and 6.
+
+The projected features do not model occlusion (neither did the paper's simulation), so
+these are tasks for ``features="projected"``; rendered images may hide an LED behind the
+gripper in some of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from drake_ibvs.diagram.builder import scenario_cameras
+from drake_ibvs.diagram.robot import LED_POSITIONS_GRIPPER, dh_forward_kinematics
+from drake_ibvs.diagram.scenario import Scenario, load_scenario
+from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.vision.pinhole import CameraRig
+
+__all__ = ["TaskSampling", "random_task"]
+
+_PAPER_CASES = ("paper-case1", "paper-case2")
+
+
+@dataclass(frozen=True)
+class TaskSampling:
+    """How :func:`random_task` draws and accepts a task (module docstring).
+
+    Attributes:
+        joint_spread_rad: half-width of the uniform draw of each joint around the paper's poses.
+        min_distance_m: smallest move of the LED centroid.
+        min_rotation_deg: smallest rotation of the flange.
+        margin_px: every LED this far inside both images along the way.
+        min_wrist_bend_deg: smallest |q5| at the initial and the goal pose.
+        path_samples: poses checked along the ideal straight path.
+        max_tries: draws before giving up.
+    """
+
+    joint_spread_rad: float = 0.5
+    min_distance_m: float = 0.25
+    min_rotation_deg: float = 45.0
+    margin_px: float = 15.0
+    min_wrist_bend_deg: float = 15.0
+    path_samples: int = 11
+    max_tries: int = 20_000
+
+
+def _in_view(rig: CameraRig, points_W: np.ndarray, margin_px: float) -> bool:
+    """Whether every point (..., 3) projects margin_px inside every image of the rig."""
+    uv, depth = rig.project(points_W.reshape(-1, 3))
+    size = np.array([[cam.width, cam.height] for cam in rig.cameras], dtype=float)[:, None, :]
+    inside = (uv >= margin_px - 0.5) & (uv <= size - 0.5 - margin_px)
+    return bool(np.all(depth > 0) and np.all(inside))
+
+
+def _leds(T_WF: np.ndarray) -> np.ndarray:
+    """(M, 3) world LED centres for a flange pose (4, 4)."""
+    return LED_POSITIONS_GRIPPER @ T_WF[:3, :3].T + T_WF[:3, 3]
+
+
+def _straight_path(T0: np.ndarray, T1: np.ndarray, knot: int, fractions: np.ndarray):
+    """(K, M, 3) LED centres along the ideal path: knot LED on the segment, slerp rotation."""
+    key_rotations = Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]]))
+    rotations = Slerp([0.0, 1.0], key_rotations)(fractions).as_matrix()  # (K, 3, 3)
+    offsets = LED_POSITIONS_GRIPPER - LED_POSITIONS_GRIPPER[knot]  # (M, 3), flange axes
+    knot0, knot1 = _leds(T0)[knot], _leds(T1)[knot]
+    knots = (1.0 - fractions)[:, None] * knot0 + fractions[:, None] * knot1  # (K, 3)
+    return knots[:, None, :] + np.einsum("kij,mj->kmi", rotations, offsets)
+
+
+def random_task(
+    seed: int, base: Scenario | None = None, sampling: TaskSampling = TaskSampling()
+) -> Scenario:
+    """A scenario like ``base`` (default ``paper-case1``) with a random task (module docstring).
+
+    Args:
+        seed: the task's seed (non-negative integer); the same seed gives the same task. The
+            scenario's noise seed is set to it too.
+        base: the scenario whose cameras, servo and settings the task keeps.
+        sampling: how the poses are drawn and accepted.
+
+    Returns:
+        The scenario, named ``random-<seed>``.
+
+    Raises:
+        DrakeIbvsError: a bad seed, or no acceptable pair in ``sampling.max_tries`` draws.
+    """
+    if int(seed) != seed or seed < 0:
+        raise DrakeIbvsError(f"random_task: seed must be a non-negative integer, got {seed}.")
+    base = load_scenario("paper-case1") if base is None else base
+    rng = np.random.default_rng([int(seed), 20031])
+    rig = CameraRig(scenario_cameras(base))
+    paper = [load_scenario(name) for name in _PAPER_CASES]
+    centres = [np.asarray(paper[0].initial_q)] + [np.asarray(sc.goal_q) for sc in paper]
+    amplitude = base.exploration.amplitude_rad
+    knot = base.planner.knot_index
+    fractions = np.linspace(0.0, 1.0, sampling.path_samples)
+    spread = sampling.joint_spread_rad
+    for _ in range(sampling.max_tries):
+        q0 = centres[0] + rng.uniform(-spread, spread, 6)
+        q1 = centres[1 + rng.integers(2)] + rng.uniform(-spread, spread, 6)
+        if min(abs(q0[4]), abs(q1[4])) < np.radians(sampling.min_wrist_bend_deg):
+            continue
+        T0, T1 = dh_forward_kinematics(q0), dh_forward_kinematics(q1)
+        distance = np.linalg.norm(_leds(T0).mean(axis=0) - _leds(T1).mean(axis=0))
+        cos_angle = (np.trace(T0[:3, :3].T @ T1[:3, :3]) - 1.0) / 2.0
+        angle = np.degrees(np.arccos(np.clip(cos_angle, -1.0, 1.0)))
+        if distance < sampling.min_distance_m or angle < sampling.min_rotation_deg:
+            continue
+        if not _in_view(rig, _straight_path(T0, T1, knot, fractions), sampling.margin_px):
+            continue
+        explored = [
+            _leds(dh_forward_kinematics(q0 + sign * amplitude * np.eye(6)[j]))
+            for j in range(6)
+            for sign in (1.0, -1.0)
+        ]
+        if not _in_view(rig, np.stack(explored), sampling.margin_px):
+            continue
+        return base.replace(
+            name=f"random-{int(seed)}",
+            description=(
+                f"random task {int(seed)}: the gripper moves {1000 * distance:.0f} mm and "
+                f"turns {angle:.0f} deg"
+            ),
+            initial_q=[float(v) for v in q0],
+            goal_q=[float(v) for v in q1],
+            features=dataclasses.replace(base.features, seed=int(seed)),
+        ).validate()
+    raise DrakeIbvsError(
+        f"random_task: no task in {sampling.max_tries} draws met the sampling's constraints "
+        f"({sampling}); widen joint_spread_rad or relax the margins."
+    )
