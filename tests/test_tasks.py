@@ -47,7 +47,12 @@ def test_the_diagram_builds_the_task_and_sees_its_goal() -> None:
 
 
 def test_bad_seed_or_impossible_constraints_are_clear_errors() -> None:
-    with pytest.raises(DrakeIbvsError, match="non-negative integer"):
-        random_task(-1)
+    for seed in (-1, 1.5, "3", None):
+        with pytest.raises(DrakeIbvsError, match="non-negative integer"):
+            random_task(seed)
+    with pytest.raises(DrakeIbvsError, match="joint_spread_rad"):
+        TaskSampling(joint_spread_rad=0.0)
+    with pytest.raises(DrakeIbvsError, match="path_samples"):
+        TaskSampling(path_samples=1)
     with pytest.raises(DrakeIbvsError, match="no task in 50 draws"):
         random_task(0, sampling=TaskSampling(min_distance_m=5.0, max_tries=50))

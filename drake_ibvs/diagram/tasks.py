@@ -62,6 +62,24 @@ class TaskSampling:
     path_samples: int = 11
     max_tries: int = 20_000
 
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.joint_spread_rad) and self.joint_spread_rad > 0):
+            raise DrakeIbvsError(
+                f"TaskSampling.joint_spread_rad must be > 0, got {self.joint_spread_rad}."
+            )
+        for name in ("min_distance_m", "min_rotation_deg", "margin_px", "min_wrist_bend_deg"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise DrakeIbvsError(f"TaskSampling.{name} must be finite and >= 0, got {value}.")
+        if int(self.path_samples) != self.path_samples or self.path_samples < 2:
+            raise DrakeIbvsError(
+                f"TaskSampling.path_samples must be an integer >= 2, got {self.path_samples}."
+            )
+        if int(self.max_tries) != self.max_tries or self.max_tries < 1:
+            raise DrakeIbvsError(
+                f"TaskSampling.max_tries must be an integer >= 1, got {self.max_tries}."
+            )
+
 
 def _in_view(rig: CameraRig, points_W: np.ndarray, margin_px: float) -> bool:
     """Whether every point (..., 3) projects margin_px inside every image of the rig."""
@@ -103,8 +121,8 @@ def random_task(
     Raises:
         DrakeIbvsError: a bad seed, or no acceptable pair in ``sampling.max_tries`` draws.
     """
-    if int(seed) != seed or seed < 0:
-        raise DrakeIbvsError(f"random_task: seed must be a non-negative integer, got {seed}.")
+    if not isinstance(seed, int | np.integer) or seed < 0:
+        raise DrakeIbvsError(f"random_task: seed must be a non-negative integer, got {seed!r}.")
     base = load_scenario("paper-case1") if base is None else base
     rng = np.random.default_rng([int(seed), 20031])
     rig = CameraRig(scenario_cameras(base))
