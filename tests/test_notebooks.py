@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 from pathlib import Path
 
 import nbformat
@@ -33,3 +34,7 @@ def test_notebook_runs(path: Path, tmp_path: Path) -> None:
     assert "fov_exit False" in planned and "converged True" in planned
     assert "fov_exit True" in direct
     assert "fov_exit False" in limited and "converged True" in limited
+    # Section 6: on the random tasks the planned runs stay in view more often than plain IBVS.
+    tally = next(line for line in lines if line.startswith("converged in view:"))
+    counts = ast.literal_eval(tally.split(":", 1)[1].strip())
+    assert counts["planned + broyden"] > counts["direct + true"]
