@@ -133,13 +133,13 @@ def _load(name: str) -> Scenario:
     YAML file."""
     from drake_ibvs.diagram.scenario import load_scenario
 
-    match = re.fullmatch(r"random-(\d+)", name)
-    if match and not Path(name).exists():
+    if name.startswith("random-") and not Path(name).exists():
         from drake_ibvs.diagram.tasks import random_task
 
+        match = re.fullmatch(r"random-(\d+)", name)
+        if match is None:
+            raise DrakeIbvsError(f"scenario {name!r}: a random task is random-N, N a seed >= 0.")
         return random_task(int(match.group(1)))
-    if name.startswith("random-") and not Path(name).exists():
-        raise DrakeIbvsError(f"scenario {name!r}: a random task is random-N, N a seed >= 0.")
     return load_scenario(name)
 
 

@@ -24,13 +24,19 @@ gripper in some of them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
+from drake_ibvs.analysis.metrics import pose_error
 from drake_ibvs.diagram.builder import scenario_cameras
-from drake_ibvs.diagram.robot import LED_POSITIONS_GRIPPER, dh_forward_kinematics
+from drake_ibvs.diagram.robot import (
+    LED_POSITIONS_GRIPPER,
+    dh_forward_kinematics,
+    led_positions_from_q,
+)
 from drake_ibvs.diagram.scenario import Scenario, load_scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import CameraRig
@@ -83,25 +89,26 @@ class TaskSampling:
 
 def _in_view(rig: CameraRig, points_W: np.ndarray, margin_px: float) -> bool:
     """Whether every point (..., 3) projects margin_px inside every image of the rig."""
-    uv, depth = rig.project(points_W.reshape(-1, 3))
-    size = np.array([[cam.width, cam.height] for cam in rig.cameras], dtype=float)[:, None, :]
-    inside = (uv >= margin_px - 0.5) & (uv <= size - 0.5 - margin_px)
-    return bool(np.all(depth > 0) and np.all(inside))
+    uv, _ = rig.project(points_W.reshape(-1, 3))
+    return bool(rig.in_image(uv, margin_px).all())
 
 
-def _leds(T_WF: np.ndarray) -> np.ndarray:
-    """(M, 3) world LED centres for a flange pose (4, 4)."""
-    return LED_POSITIONS_GRIPPER @ T_WF[:3, :3].T + T_WF[:3, 3]
-
-
-def _straight_path(T0: np.ndarray, T1: np.ndarray, knot: int, fractions: np.ndarray):
+def _straight_path(
+    T0: np.ndarray, T1: np.ndarray, knot0: np.ndarray, knot1: np.ndarray, knot: int, fractions
+) -> np.ndarray:
     """(K, M, 3) LED centres along the ideal path: knot LED on the segment, slerp rotation."""
     key_rotations = Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]]))
     rotations = Slerp([0.0, 1.0], key_rotations)(fractions).as_matrix()  # (K, 3, 3)
     offsets = LED_POSITIONS_GRIPPER - LED_POSITIONS_GRIPPER[knot]  # (M, 3), flange axes
-    knot0, knot1 = _leds(T0)[knot], _leds(T1)[knot]
     knots = (1.0 - fractions)[:, None] * knot0 + fractions[:, None] * knot1  # (K, 3)
     return knots[:, None, :] + np.einsum("kij,mj->kmi", rotations, offsets)
+
+
+@functools.cache
+def _paper_poses() -> tuple[np.ndarray, ...]:
+    """(3, 6): the paper's initial pose and its two goal poses, the centres of the draws."""
+    case1, case2 = (load_scenario(name) for name in _PAPER_CASES)
+    return tuple(np.asarray(q, dtype=float) for q in (case1.initial_q, case1.goal_q, case2.goal_q))
 
 
 def random_task(
@@ -126,8 +133,7 @@ def random_task(
     base = load_scenario("paper-case1") if base is None else base
     rng = np.random.default_rng([int(seed), 20031])
     rig = CameraRig(scenario_cameras(base))
-    paper = [load_scenario(name) for name in _PAPER_CASES]
-    centres = [np.asarray(paper[0].initial_q)] + [np.asarray(sc.goal_q) for sc in paper]
+    centres = _paper_poses()
     amplitude = base.exploration.amplitude_rad
     knot = base.planner.knot_index
     fractions = np.linspace(0.0, 1.0, sampling.path_samples)
@@ -137,16 +143,17 @@ def random_task(
         q1 = centres[1 + rng.integers(2)] + rng.uniform(-spread, spread, 6)
         if min(abs(q0[4]), abs(q1[4])) < np.radians(sampling.min_wrist_bend_deg):
             continue
+        leds0, leds1 = led_positions_from_q(q0), led_positions_from_q(q1)
+        distance = np.linalg.norm(leds0.mean(axis=0) - leds1.mean(axis=0))
         T0, T1 = dh_forward_kinematics(q0), dh_forward_kinematics(q1)
-        distance = np.linalg.norm(_leds(T0).mean(axis=0) - _leds(T1).mean(axis=0))
-        cos_angle = (np.trace(T0[:3, :3].T @ T1[:3, :3]) - 1.0) / 2.0
-        angle = np.degrees(np.arccos(np.clip(cos_angle, -1.0, 1.0)))
+        angle = np.degrees(pose_error(T0, T1)[1])
         if distance < sampling.min_distance_m or angle < sampling.min_rotation_deg:
             continue
-        if not _in_view(rig, _straight_path(T0, T1, knot, fractions), sampling.margin_px):
+        path = _straight_path(T0, T1, leds0[knot], leds1[knot], knot, fractions)
+        if not _in_view(rig, path, sampling.margin_px):
             continue
         explored = [
-            _leds(dh_forward_kinematics(q0 + sign * amplitude * np.eye(6)[j]))
+            led_positions_from_q(q0 + sign * amplitude * np.eye(6)[j])
             for j in range(6)
             for sign in (1.0, -1.0)
         ]

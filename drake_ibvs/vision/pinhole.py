@@ -350,9 +350,13 @@ class CameraRig:
         uv = self._focal * p_C[..., :2] / divisor[..., None] + self._centre
         return uv, depth
 
-    def in_image(self, uv: np.ndarray) -> np.ndarray:
-        """:meth:`PinholeCamera.in_image` for every camera: uv (N, M, 2) -> (N, M) bool."""
-        return ((uv >= -0.5) & (uv < self._size - 0.5)).all(axis=-1)
+    def in_image(self, uv: np.ndarray, margin_px: float = 0.0) -> np.ndarray:
+        """:meth:`PinholeCamera.in_image` for every camera: uv (N, M, 2) -> (N, M) bool.
+
+        With ``margin_px`` a point must also lie that far inside the border.
+        """
+        low, high = margin_px - 0.5, self._size - (0.5 + margin_px)
+        return ((uv >= low) & (uv < high)).all(axis=-1)
 
     def measure(
         self,
