@@ -37,12 +37,15 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "tasks.json"
-#: reference + Jacobian. planned + broyden / rls: the paper's method; direct + broyden: plain
-#: IBVS with the same estimated J; direct + true / true-desired: plain IBVS with the exact J at
-#: the current q / the goal's J held constant (conventional IBVS; ground-truth baselines).
+#: reference + Jacobian. planned + broyden / rls: the paper's method; planned + true: the same
+#: plans with the exact J at the current q (ground truth: what the estimator costs); direct +
+#: broyden: plain IBVS with the same estimated J; direct + true / true-desired: plain IBVS with
+#: the exact J at the current q / the goal's J held constant (conventional IBVS; ground-truth
+#: baselines).
 CONTROLLERS = (
     "planned+broyden",
     "planned+rls",
+    "planned+true",
     "direct+broyden",
     "direct+true",
     "direct+true-desired",

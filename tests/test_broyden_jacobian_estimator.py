@@ -72,6 +72,69 @@ def test_exploration_recovers_linear_map(kwargs):
     np.testing.assert_allclose(driver.jacobian_output(), J_true, rtol=0, atol=1e-9 * scale)
 
 
+def test_partial_broyden_steps_leave_the_explored_jacobian_short():
+    """alpha < 1 from J = 0: out and back leave each column at (1 - (1 - alpha)^2) of it."""
+    J_true = true_jacobian(5)
+    est = BroydenJacobianEstimator(M, method="broyden", broyden_step=0.3, period=PERIOD)
+    driver = LinearPlantDriver(est, J_true)
+    driver.explore(Q_START, ExplorationSchedule(amplitude_rad=0.1, period=PERIOD))
+    np.testing.assert_allclose(driver.jacobian_output(), 0.51 * J_true, rtol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["broyden", "rls"])
+def test_initial_fit_recovers_the_map_then_hands_over_to_the_method(method):
+    J_true = true_jacobian(6)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    est = BroydenJacobianEstimator(
+        M,
+        method=method,
+        broyden_step=0.3,
+        forgetting=0.5,
+        initial_covariance=1e13,
+        initial_fit_steps=schedule.num_moves,
+        period=PERIOD,
+    )
+    driver = LinearPlantDriver(est, J_true)
+    q = driver.explore(Q_START, schedule)
+    scale = np.abs(J_true).max()
+    np.testing.assert_allclose(driver.jacobian_output(), J_true, rtol=0, atol=1e-9 * scale)
+    # After the fit the method's own update runs: a new secant along joint 1 on a changed map.
+    driver.J_true = J_true.copy()
+    driver.J_true[:, 0] += 100.0
+    driver.s0 = driver.s0 - 100.0 * q[0]  # the same image at q: only the slope has changed
+    dq = np.zeros(N)
+    dq[0] = 0.1
+    driver.sample(q + dq)
+    column = driver.jacobian_output()[:, 0]
+    if method == "broyden":  # 30 % of the way to the new secant
+        np.testing.assert_allclose(column, J_true[:, 0] + 0.3 * 100.0, rtol=1e-9)
+    else:  # RLS from the fit's P = I / (2 a^2) = 50: a P dq^T dq / (rho + ...) = 1/2 step
+        np.testing.assert_allclose(column, J_true[:, 0] + 0.5 * 100.0, rtol=1e-6)
+
+
+def test_initial_fit_averages_noisy_out_and_back_moves():
+    """Least squares over the 2N moves averages the out and back secants of each joint; a full
+    Broyden step keeps only the last one. With frame noise n_k the two secants of a joint are
+    J + (n1 - n0) / a and J + (n1 - n2) / a: their mean has 3/4 of the variance of one."""
+    J_true = true_jacobian(7)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    rng = np.random.default_rng(0)
+    squared = {0: 0.0, schedule.num_moves: 0.0}
+    for _ in range(50):
+        noise = rng.uniform(-3, 3, size=(2 * N + 1, 4 * M))
+        for fit in squared:
+            est = BroydenJacobianEstimator(M, method="broyden", initial_fit_steps=fit)
+            driver = LinearPlantDriver(est, J_true)
+            q = Q_START.copy()
+            driver.sample(q, J_true @ q + driver.s0 + noise[0])
+            for k in range(2 * N):
+                q = q + schedule.command(k * PERIOD) * PERIOD
+                driver.sample(q, J_true @ q + driver.s0 + noise[k + 1])
+            squared[fit] += np.sum((driver.jacobian_output() - J_true) ** 2)
+    ratio = np.sqrt(squared[schedule.num_moves] / squared[0])
+    assert abs(ratio - np.sqrt(0.75)) < 0.05
+
+
 @pytest.mark.parametrize("method", ["broyden", "rls"])
 def test_one_period_feature_latency_needs_q_delay(method):
     """A state-output feature source shows at kT the image of (k-1)T (the initial one is NaN)."""
@@ -178,6 +241,8 @@ def test_rls_with_forgetting_tracks_changing_map_better():
         {"initial_covariance": -1.0},
         {"initial_covariance": 1e6, "max_covariance": 1e3},
         {"broyden_step": 2.0},
+        {"initial_fit_steps": -1},
+        {"initial_fit_steps": 1.5},
         {"min_joint_step": -1.0},
         {"q_delay_periods": 2},
     ],

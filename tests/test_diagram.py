@@ -115,6 +115,27 @@ def test_exploration_moves_one_joint_at_a_time_and_returns(planned_run, case1):
     np.testing.assert_allclose(q[back], case1.initial_q, atol=0.01)
 
 
+@pytest.mark.parametrize("initial_fit, scale", [(False, 0.51), (True, 1.0)])
+def test_exploration_gives_the_first_jacobian(case1, initial_fit, scale):
+    """After the exploration the Broyden estimate is the finite differences of the true J,
+    times 0.51 with the scenario's 0.3 steps from J = 0, in full with the least-squares fit."""
+    scenario = case1.replace(
+        estimator=dataclasses.replace(case1.estimator, initial_fit=initial_fit)
+    ).validate()
+    diagram, handles = build_diagram(scenario, features="projected", jacobian="broyden")
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    simulator.AdvanceTo(1.4)  # 12 moves of 0.1 s, then the two periods of feature latency
+    context = simulator.get_context()
+    J = handles.jacobian.jacobian(handles.jacobian.GetMyContextFromRoot(context))
+    _, truth = build_diagram(scenario, features="projected", jacobian="true")
+    J_true = truth.jacobian.jacobian_at(np.asarray(case1.initial_q))
+    # The best scalar fit of J to J_true, and what it leaves (pixel noise, finite differences).
+    fitted = float(np.sum(J * J_true) / np.sum(J_true * J_true))
+    assert abs(fitted - scale) < 0.06 * scale
+    assert np.linalg.norm(J - fitted * J_true) < 0.4 * np.linalg.norm(fitted * J_true)
+
+
 def test_direct_baseline_leaves_the_image_and_converges_if_the_bounds_are_ignored(case1):
     """Fig. 7a: plain IBVS with the exact J leaves the image; "the final goal seems to be
     achieved by ignoring the image limits in the simulation"."""

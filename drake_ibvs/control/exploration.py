@@ -8,8 +8,10 @@ J = 0 and the first columns come from small single-joint moves at the start. For
     [(2i+1)T, (2i+2)T):  q_dot = -(a / T) e_i      (and back)
 
 so the arm is back at its start after N joints (duration 2 N T). Sampled every T, each period's
-joint increment is +-a e_i: mutually orthogonal steps, from which RLS (J = 0, P = p I, p large)
-or Broyden (J = 0) recover the N finite-difference columns.
+joint increment is +-a e_i: mutually orthogonal steps, from which RLS (J = 0, P = p I, p large),
+full-step Broyden (J = 0, alpha = 1) or the estimator's least-squares initial fit recover the N
+finite-difference columns. A partial Broyden step alpha leaves each column at
+1 - (1 - alpha)^2 of its finite difference (0.51 at alpha = 0.3).
 
 Default amplitude a = 0.1 rad (5.7 deg): at the paper's 100 ms period it is a 1 rad/s command,
 within the arm joints' velocity limit; it moves the features by tens of pixels, ten times the
@@ -79,6 +81,11 @@ class ExplorationSchedule:
     def speed(self) -> float:
         """a / T, the magnitude of every non-zero command (rad/s)."""
         return self._amplitude / self._period
+
+    @property
+    def num_moves(self) -> int:
+        """2 N, the number of single-joint moves (one joint increment per period each)."""
+        return 2 * self._num_joints
 
     @property
     def duration(self) -> float:

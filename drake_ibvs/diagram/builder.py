@@ -534,6 +534,7 @@ def build_diagram(
                 initial_covariance=est.initial_covariance,
                 min_joint_step=est.min_joint_step,
                 broyden_step=est.broyden_step,
+                initial_fit_steps=schedule.num_moves if est.initial_fit else 0,
                 q_delay_periods=1,  # the feature systems output the previous period's sample
             ),
         )

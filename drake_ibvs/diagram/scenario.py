@@ -177,12 +177,17 @@ class EstimatorConfig:
         initial_covariance: P_0 = p I (rls).
         min_joint_step: no update while |dq| < this (rad).
         broyden_step: alpha in (0, 1] (broyden).
+        initial_fit: fit the first J to the exploratory moves by least squares (both methods;
+            ``BroydenJacobianEstimator``, "Initial fit"); false: the method's own update from
+            J = 0 (the paper's; with a partial Broyden step the first J is then short of the
+            finite differences, see the paper scenarios' YAML).
     """
 
     forgetting: float = 0.95
     initial_covariance: float = 1e6
     min_joint_step: float = 1e-4
     broyden_step: float = 1.0
+    initial_fit: bool = False
 
 
 @dataclass

@@ -10,11 +10,20 @@ Ports (M feature points, N joints):
 * input ``q`` (N): measured joint positions (rad);
 * output ``jacobian`` (4M * N): the estimate J, row-major (``J.reshape(4 * M, N)``).
 
-Discrete state (groups): J (4M N), P (N N, used by "rls"), s_prev (4M), q_prev (N),
-have_prev (1), q_hold (N), have_hold (1). Every ``period`` s: with ds = s - s_prev and
+Discrete state (groups): J (4M N), P (N N), s_prev (4M), q_prev (N), have_prev (1),
+q_hold (N), have_hold (1), fitted (1). Every ``period`` s: with ds = s - s_prev and
 dq = q - q_prev, update J (and P); then (s, q) become the previous sample. If
 |dq| < ``min_joint_step`` the update is skipped and the previous sample is *kept*, so that a
 slow motion is still measured over a longer baseline.
+
+Initial fit. The first ``initial_fit_steps`` updates (normally the 2N exploratory moves,
+``ExplorationSchedule.num_moves``) are recursive least squares without forgetting, whatever
+the method: from J_0 and P_0 = p I with p large this is the batch least-squares fit of J to
+those increments, so the out and back moves of each joint average their pixel noise. The
+method's own update takes over afterwards. Without it a partial Broyden step (alpha < 1, the
+noise-averaging setting) leaves the first J short by (1 - alpha)^2 of the finite differences
+(0.49 at alpha = 0.3). The paper scenarios keep that: at their +-3 px it converged in view more
+often (their YAML, benchmarks/README.md "tasks.py").
 
 Sampling assumption: the features and the joint reading paired in an update must describe
 the same instant, otherwise ds and dq belong to different motions (fatal during the single-joint
@@ -62,6 +71,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         max_covariance: eigenvalue cap of P (rad^-2); defaults to ``initial_covariance``.
         min_joint_step: no update while |dq| < this (rad).
         broyden_step: alpha in (0, 1] for "broyden".
+        initial_fit_steps: K >= 0, the first K updates fit J by least squares (module
+            docstring); 0 = the method's update from the start.
         q_delay_periods: 0 or 1, the latency (in periods) of ``features`` relative to ``q``
             (module docstring); 1 for the project's sampled feature sources.
     """
@@ -78,6 +89,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         max_covariance: float | None = None,
         min_joint_step: float = DEFAULT_MIN_JOINT_STEP,
         broyden_step: float = 1.0,
+        initial_fit_steps: int = 0,
         q_delay_periods: int = 0,
     ) -> None:
         super().__init__()
@@ -106,6 +118,10 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             raise DrakeIbvsError(f"min_joint_step must be >= 0 (rad), got {min_joint_step}.")
         if not 0.0 < broyden_step <= 1.0:
             raise DrakeIbvsError(f"broyden_step must be in (0, 1], got {broyden_step}.")
+        if int(initial_fit_steps) != initial_fit_steps or initial_fit_steps < 0:
+            raise DrakeIbvsError(
+                f"initial_fit_steps must be a non-negative integer, got {initial_fit_steps}."
+            )
         if q_delay_periods not in (0, 1):
             raise DrakeIbvsError(
                 f"q_delay_periods must be 0 (features sampled with q) or 1 (features one "
@@ -121,6 +137,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._max_covariance = float(max_covariance)
         self._min_joint_step = float(min_joint_step)
         self._broyden_step = float(broyden_step)
+        self._initial_fit_steps = int(initial_fit_steps)
         self._q_delay_periods = int(q_delay_periods)
         shape = (self._num_features, self._num_joints)
 
@@ -148,6 +165,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._have_prev_index = self.DeclareDiscreteState(1)
         self._q_hold_index = self.DeclareDiscreteState(self._num_joints)
         self._have_hold_index = self.DeclareDiscreteState(1)
+        self._fitted_index = self.DeclareDiscreteState(1)  # updates made by the initial fit
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._jacobian_port = self.DeclareStateOutputPort("jacobian", self._J_index)
 
@@ -213,18 +231,22 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             step = np.linalg.norm(dq)
             take_sample = bool(np.isfinite(step) and step >= self._min_joint_step)
             if take_sample:
-                if self._method == "rls":
+                fitted = context.get_discrete_state(self._fitted_index).get_value()[0]
+                fitting = fitted < self._initial_fit_steps
+                if fitting or self._method == "rls":
                     J, P = rls_update(
                         J,
                         P,
                         ds,
                         dq,
-                        self._forgetting,
+                        1.0 if fitting else self._forgetting,
                         min_step=self._min_joint_step,
                         max_covariance=self._max_covariance,
                     )
                 else:
                     J = broyden_update(J, ds, dq, self._broyden_step, min_step=self._min_joint_step)
+                if fitting and np.isfinite(ds).any():
+                    discrete_state.set_value(self._fitted_index, [fitted + 1.0])
 
         discrete_state.set_value(self._J_index, J.ravel())
         discrete_state.set_value(self._P_index, P.ravel())

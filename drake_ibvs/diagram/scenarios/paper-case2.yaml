@@ -67,6 +67,12 @@ estimator:
   min_joint_step: 0.05
   # Rank-1 secant steps do not average the noise; a partial step (0.3) does, over ~3 updates.
   broyden_step: 0.3
+  # Broyden from J = 0, as in the paper. The 0.3 steps leave the explored J at 0.51 of the
+  # finite differences; at +-3 px that converged in view on more random tasks (187 of 200)
+  # than the exact least-squares fit of the exploration (initial_fit: true, 176), whose weak
+  # singular values are inflated by the noise (3-4 times the true ones). Without noise, or
+  # with rendered features, the fit did better (benchmarks/README.md, "tasks.py").
+  initial_fit: false
 planner:
   reference: planned
   views: 6
