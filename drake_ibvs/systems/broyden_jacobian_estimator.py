@@ -231,7 +231,9 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             step = np.linalg.norm(dq)
             take_sample = bool(np.isfinite(step) and step >= self._min_joint_step)
             if take_sample:
-                fitted = context.get_discrete_state(self._fitted_index).get_value()[0]
+                fitted = 0.0
+                if self._initial_fit_steps:
+                    fitted = context.get_discrete_state(self._fitted_index).get_value()[0]
                 fitting = fitted < self._initial_fit_steps
                 if fitting or self._method == "rls":
                     J, P = rls_update(
