@@ -1,4 +1,5 @@
-"""The ``drake-ibvs`` command line: ``plan`` (the planner on JSON) and ``simulate``."""
+"""The ``drake-ibvs`` command line: ``plan`` (the planner on JSON), ``simulate`` and
+``compare``."""
 
 from __future__ import annotations
 
@@ -63,6 +64,20 @@ def _add_simulate(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=simulate_command.run)
 
 
+def _add_compare(subparsers: argparse._SubParsersAction) -> None:
+    from drake_ibvs.diagram import compare_command
+
+    parser = subparsers.add_parser(
+        "compare",
+        help="compare servo controllers on many tasks (a tally per controller)",
+        description="Run each controller (reference+jacobian) on each task and noise seed, "
+        "and tally how often it converged in view, left the image and met the joint-error "
+        "target.",
+    )
+    compare_command.add_arguments(parser)
+    parser.set_defaults(run=compare_command.run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="drake-ibvs",
@@ -72,6 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_plan(subparsers)
     _add_simulate(subparsers)
+    _add_compare(subparsers)
     return parser
 
 

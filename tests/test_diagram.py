@@ -21,6 +21,7 @@ from drake_ibvs.diagram.builder import build_diagram
 from drake_ibvs.diagram.robot import led_positions_from_q
 from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.diagram.simulate import SUMMARY_KEYS, simulate
+from drake_ibvs.diagram.tasks import load_task
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 PERIOD = 0.1
@@ -228,7 +229,7 @@ def _parse(argv):
 
 
 def test_command_takes_random_tasks_by_seed(capsys):
-    assert simulate_command._load("random-3").name == "random-3"
+    assert load_task("random-3").name == "random-3"
     assert simulate_command.run(_parse(["random-x"])) == 2
     err = capsys.readouterr().err
     assert "random-N, N a seed >= 0" in err and "Traceback" not in err

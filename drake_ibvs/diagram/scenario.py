@@ -40,6 +40,7 @@ __all__ = [
     "ControllerConfig",
     "EstimatorConfig",
     "ExplorationConfig",
+    "FEATURE_SOURCES",
     "FeatureConfig",
     "PlannerConfig",
     "PlantConfig",
@@ -50,7 +51,7 @@ __all__ = [
     "load_scenario",
 ]
 
-_FEATURE_SOURCES = ("projected", "rendered")
+FEATURE_SOURCES = ("projected", "rendered")
 RENDERERS = ("vtk", "gl")
 #: The ground-truth Jacobian baselines and where each takes J (``TrueImageJacobian``'s ``at``).
 TRUE_JACOBIANS = {"true": "current", "true-desired": "desired", "true-mean": "mean"}
@@ -292,7 +293,7 @@ class Scenario:
             )
         choices = (
             ("jacobian", self.jacobian, _JACOBIANS),
-            ("features.source", self.features.source, _FEATURE_SOURCES),
+            ("features.source", self.features.source, FEATURE_SOURCES),
             ("features.renderer", self.features.renderer, RENDERERS),
             ("planner.reference", self.planner.reference, _REFERENCES),
             ("planner.exploration_views_as", self.planner.exploration_views_as, _EXPLORATION_USES),

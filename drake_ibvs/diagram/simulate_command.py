@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import re
 import sys
 from pathlib import Path
 
@@ -128,26 +127,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
 
-def _load(name: str) -> Scenario:
-    """A built-in scenario, ``random-N`` (:func:`~drake_ibvs.diagram.tasks.random_task`) or a
-    YAML file."""
-    from drake_ibvs.diagram.scenario import load_scenario
-
-    if name.startswith("random-") and not Path(name).exists():
-        from drake_ibvs.diagram.tasks import random_task
-
-        match = re.fullmatch(r"random-(\d+)", name)
-        if match is None:
-            raise DrakeIbvsError(f"scenario {name!r}: a random task is random-N, N a seed >= 0.")
-        return random_task(int(match.group(1)))
-    return load_scenario(name)
-
-
 def _run(args: argparse.Namespace) -> int:
     from drake_ibvs.diagram.simulate import simulate
+    from drake_ibvs.diagram.tasks import load_task
 
     scenario = _with_controller_options(
-        _load(args.scenario), args.gain, args.max_joint_velocity, args.gain_at_goal
+        load_task(args.scenario), args.gain, args.max_joint_velocity, args.gain_at_goal
     )
     meshcat = None
     if args.meshcat:

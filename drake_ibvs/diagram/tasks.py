@@ -25,7 +25,10 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
@@ -41,7 +44,7 @@ from drake_ibvs.diagram.scenario import Scenario, load_scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import CameraRig
 
-__all__ = ["TaskSampling", "random_task"]
+__all__ = ["TaskSampling", "load_task", "random_task", "task_names"]
 
 _PAPER_CASES = ("paper-case1", "paper-case2")
 
@@ -173,3 +176,44 @@ def random_task(
         f"random_task: no task in {sampling.max_tries} draws met the sampling's constraints "
         f"({sampling}); widen joint_spread_rad or relax the margins."
     )
+
+
+_RANDOM = re.compile(r"random-(\d+)")
+_RANDOM_RANGE = re.compile(r"random-(\d+):(\d+)")
+
+
+def load_task(name: str) -> Scenario:
+    """A built-in scenario (``paper-case1``), a random task ``random-N`` (:func:`random_task`)
+    or a scenario YAML file (a path that exists wins over the other two readings).
+
+    Raises:
+        DrakeIbvsError: an unknown name, a malformed ``random-N`` or a bad YAML file.
+    """
+    if name.startswith("random-") and not Path(name).exists():
+        match = _RANDOM.fullmatch(name)
+        if match is None:
+            raise DrakeIbvsError(f"scenario {name!r}: a random task is random-N, N a seed >= 0.")
+        return random_task(int(match.group(1)))
+    return load_scenario(name)
+
+
+def task_names(specs: Sequence[str]) -> list[str]:
+    """The task names of ``specs``, with each range ``random-A:B`` written out as
+    ``random-A`` ... ``random-(B-1)`` (Python's half-open range); other names as given.
+
+    Raises:
+        DrakeIbvsError: an empty range (B <= A).
+    """
+    names: list[str] = []
+    for spec in specs:
+        match = _RANDOM_RANGE.fullmatch(spec)
+        if match is None or Path(spec).exists():
+            names.append(spec)
+            continue
+        first, stop = int(match.group(1)), int(match.group(2))
+        if stop <= first:
+            raise DrakeIbvsError(
+                f"task range {spec!r} is empty: random-A:B runs tasks A .. B-1, so B > A."
+            )
+        names.extend(f"random-{i}" for i in range(first, stop))
+    return names

@@ -1,0 +1,279 @@
+"""Servo controllers compared on many tasks: the runs, a tally per controller, a table.
+
+A *controller* is a reference and a Jacobian, written ``REFERENCE+JACOBIAN`` as the
+``simulate`` options ``--reference`` and ``--jacobian`` take them: ``planned+broyden`` is the
+paper's method, ``direct+true`` plain IBVS with the exact J (a ground-truth baseline), and so
+on (:data:`CONTROLLERS`). Each (task, noise seed, controller) is one
+:func:`~drake_ibvs.diagram.simulate.simulate` run, to convergence, a field-of-view exit or the
+task's duration; the runs can go to worker processes. A run that fails with a clear error (a
+planner failure, say) is a result, kept with its message, not the end of the comparison.
+
+Per controller, :func:`summarize` counts the runs that converged in view, that left the image
+and that ended within the joint-error target, and gives the median and 90th percentile of the
+final joint error, the tool's position and rotation error (from the model, for analysis) and
+the knot LED's deviation from the straight line over the runs that converged in view.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import multiprocessing
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS, TRUE_JACOBIANS
+from drake_ibvs.geometry.errors import DrakeIbvsError
+
+__all__ = [
+    "CONTROLLERS",
+    "JOINT_ERROR_TARGET",
+    "RunSpec",
+    "compare",
+    "format_table",
+    "parse_controller",
+    "run_one",
+    "summarize",
+]
+
+REFERENCES = ("planned", "direct")
+JACOBIANS = ("broyden", "rls", *TRUE_JACOBIANS)
+#: The usual line-up: the paper's method with each estimator, the same plans with the exact J
+#: (what the estimate costs), plain IBVS with the estimate, with the exact J at the current q
+#: and with the goal's J held constant (conventional IBVS).
+CONTROLLERS = (
+    "planned+broyden",
+    "planned+rls",
+    "planned+true",
+    "direct+broyden",
+    "direct+true",
+    "direct+true-desired",
+)
+#: rad: the issue's final joint-error target.
+JOINT_ERROR_TARGET = 0.02
+#: Run details copied into each row.
+_DETAILS = (
+    "stop_reason",
+    "final_tool_position_error_mm",
+    "final_tool_rotation_error_deg",
+    "final_q",
+)
+
+
+def parse_controller(text: str) -> tuple[str, str]:
+    """``"planned+broyden"`` -> ("planned", "broyden").
+
+    Raises:
+        DrakeIbvsError: not REFERENCE+JACOBIAN with a known reference and Jacobian.
+    """
+    reference, plus, jacobian = text.partition("+")
+    if not plus or reference not in REFERENCES or jacobian not in JACOBIANS:
+        raise DrakeIbvsError(
+            f"controller {text!r} must be REFERENCE+JACOBIAN with REFERENCE one of "
+            f"{', '.join(REFERENCES)} and JACOBIAN one of {', '.join(JACOBIANS)} "
+            "(e.g. planned+broyden)."
+        )
+    return reference, jacobian
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One run of a comparison.
+
+    Attributes:
+        task: a task name for :func:`~drake_ibvs.diagram.tasks.load_task`.
+        controller: REFERENCE+JACOBIAN.
+        seed: the noise seed, or None for the task's own.
+        features, renderer: as :func:`~drake_ibvs.diagram.simulate.simulate` (None: the
+            task's).
+    """
+
+    task: str
+    controller: str
+    seed: int | None = None
+    features: str | None = None
+    renderer: str | None = None
+
+
+def run_one(spec: RunSpec) -> dict[str, Any]:
+    """Simulate one run; returns its row (the spec, then ``summary`` and the details of
+    ``_DETAILS``, or ``error``: the message of a clear failure)."""
+    from drake_ibvs.diagram.simulate import simulate
+    from drake_ibvs.diagram.tasks import load_task
+
+    row: dict[str, Any] = dataclasses.asdict(spec)
+    reference, jacobian = parse_controller(spec.controller)
+    try:
+        scenario = load_task(spec.task)
+        row["seed"] = scenario.features.seed if spec.seed is None else spec.seed
+        summary = simulate(
+            scenario,
+            reference=reference,
+            jacobian=jacobian,
+            seed=spec.seed,
+            features=spec.features,
+            renderer=spec.renderer,
+        )
+    except DrakeIbvsError as error:
+        row["error"] = str(error)
+        return row
+    row["summary"] = summary.to_dict()
+    row.update({key: summary.details.get(key) for key in _DETAILS})
+    return row
+
+
+def compare(
+    tasks: Sequence[str],
+    controllers: Sequence[str] = ("planned+broyden", "direct+true"),
+    seeds: Sequence[int] | None = None,
+    *,
+    features: str | None = None,
+    renderer: str | None = None,
+    jobs: int = 1,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """Run every controller on every task (and noise seed); returns the rows of
+    :func:`run_one`, in the order task, seed, controller.
+
+    Args:
+        tasks: task names (:func:`~drake_ibvs.diagram.tasks.load_task`; expand
+            ``random-A:B`` ranges with :func:`~drake_ibvs.diagram.tasks.task_names`).
+        controllers: REFERENCE+JACOBIAN pairs.
+        seeds: noise seeds, each run on every task; None: each task's own seed.
+        features, renderer: as :func:`~drake_ibvs.diagram.simulate.simulate`.
+        jobs: worker processes (1: run here).
+        progress: show a progress bar on stderr.
+
+    Raises:
+        DrakeIbvsError: no task, a bad controller, seed, job count, feature source or renderer,
+            or a task that does not load (all checked before the first run).
+    """
+    from drake_ibvs.diagram.tasks import load_task
+
+    if not tasks:
+        raise DrakeIbvsError("compare: give at least one task.")
+    if not controllers:
+        raise DrakeIbvsError("compare: give at least one controller.")
+    for controller in controllers:
+        parse_controller(controller)
+    if seeds is not None and any(int(s) != s or s < 0 for s in seeds):
+        raise DrakeIbvsError(f"compare: seeds must be non-negative integers, got {list(seeds)}.")
+    if int(jobs) != jobs or jobs < 1:
+        raise DrakeIbvsError(f"compare: jobs must be a positive integer, got {jobs}.")
+    if features not in (None, *FEATURE_SOURCES):
+        raise DrakeIbvsError(
+            f"compare: features must be one of {FEATURE_SOURCES}, got {features!r}."
+        )
+    if renderer not in (None, *RENDERERS):
+        raise DrakeIbvsError(f"compare: renderer must be one of {RENDERERS}, got {renderer!r}.")
+    for task in dict.fromkeys(tasks):
+        load_task(task)  # a typo fails now, not after an hour of runs
+    specs = [
+        RunSpec(task, controller, None if seed is None else int(seed), features, renderer)
+        for task in tasks
+        for seed in (seeds if seeds is not None else [None])
+        for controller in controllers
+    ]
+    with contextlib.ExitStack() as stack:
+        if jobs > 1 and len(specs) > 1:
+            context = multiprocessing.get_context("spawn")
+            pool = stack.enter_context(context.Pool(min(int(jobs), len(specs))))
+            results = pool.imap(run_one, specs, chunksize=1)
+        else:
+            results = map(run_one, specs)
+        # disable=None: a bar only on a terminal.
+        bar = stack.enter_context(
+            tqdm(total=len(specs), file=sys.stderr, disable=None if progress else True, unit="run")
+        )
+        rows = []
+        for row in results:
+            rows.append(row)
+            bar.update()
+    return rows
+
+
+def _column(rows: list[dict[str, Any]], key: str) -> np.ndarray:
+    """(len(rows),) a summary key or a run detail of each row; NaN where it is None."""
+    values = [row["summary"].get(key, row.get(key)) for row in rows]
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def _stats(values: np.ndarray) -> dict[str, float | None]:
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return {"median": None, "p90": None}
+    return {"median": float(np.median(values)), "p90": float(np.percentile(values, 90))}
+
+
+def summarize(
+    rows: Sequence[dict[str, Any]],
+    controllers: Sequence[str] | None = None,
+    joint_error_target: float = JOINT_ERROR_TARGET,
+) -> list[dict[str, Any]]:
+    """The tally of each controller (module docstring), in the order of ``controllers``
+    (default: as they first appear in ``rows``)."""
+    if controllers is None:
+        controllers = list(dict.fromkeys(row["controller"] for row in rows))
+    out = []
+    for controller in controllers:
+        runs = [row for row in rows if row["controller"] == controller]
+        done = [row for row in runs if "summary" in row]
+        good = [
+            row for row in done if row["summary"]["converged"] and not row["summary"]["fov_exit"]
+        ]
+
+        errors = _column(good, "final_joint_error_rad")
+        out.append(
+            {
+                "controller": controller,
+                "runs": len(runs),
+                "errors": len(runs) - len(done),
+                "converged_in_view": len(good),
+                "fov_exit": sum(bool(row["summary"]["fov_exit"]) for row in done),
+                "within_joint_error_target": int(np.sum(errors <= joint_error_target)),
+                "final_joint_error_rad": _stats(errors),
+                "final_tool_position_error_mm": _stats(
+                    _column(good, "final_tool_position_error_mm")
+                ),
+                "final_tool_rotation_error_deg": _stats(
+                    _column(good, "final_tool_rotation_error_deg")
+                ),
+                "max_path_deviation_mm": _stats(_column(good, "max_path_deviation_mm")),
+            }
+        )
+    return out
+
+
+def _median_p90(stats: dict[str, float | None], spec: str) -> str:
+    if stats["median"] is None:
+        return "-"
+    return f"{stats['median']:{spec}}/{stats['p90']:{spec}}"
+
+
+def format_table(
+    summary: Sequence[dict[str, Any]], joint_error_target: float = JOINT_ERROR_TARGET
+) -> str:
+    """:func:`summarize`'s tally as a text table (errors: median/90th percentile over the runs
+    that converged in view)."""
+    target = f"<= {joint_error_target:g} rad"
+    header = (
+        f"{'controller':20} {'converged':>9} {'fov exit':>8} {target:>11} {'failed':>6} "
+        f"{'q err (rad)':>13} {'tool (mm)':>11} {'tool (deg)':>11} {'path dev (mm)':>13}"
+    )
+    lines = [header, "-" * len(header)]
+    for s in summary:
+        n = s["runs"]
+        lines.append(
+            f"{s['controller']:20} {s['converged_in_view']:>5}/{n:<3} {s['fov_exit']:>4}/{n:<3} "
+            f"{s['within_joint_error_target']:>7}/{n:<3} {s['errors']:>6} "
+            f"{_median_p90(s['final_joint_error_rad'], '.3f'):>13} "
+            f"{_median_p90(s['final_tool_position_error_mm'], '.1f'):>11} "
+            f"{_median_p90(s['final_tool_rotation_error_deg'], '.1f'):>11} "
+            f"{_median_p90(s['max_path_deviation_mm'], '.0f'):>13}"
+        )
+    lines.append("(errors over the runs that converged in view: median/90th percentile)")
+    return "\n".join(lines)

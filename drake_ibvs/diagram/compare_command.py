@@ -1,0 +1,125 @@
+"""``drake-ibvs compare TASK [TASK ...] [options]``: arguments and runner (``cli.py`` calls these).
+
+Prints the tally of :func:`drake_ibvs.diagram.compare.summarize` as a table on stdout (and, with
+``--json``, writes the runs and the tally); a user error prints ``drake-ibvs compare: error:
+...`` to stderr and returns 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS
+from drake_ibvs.geometry.errors import DrakeIbvsError
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``compare`` sub-command's arguments to ``parser``."""
+    from drake_ibvs.diagram.compare import CONTROLLERS, JOINT_ERROR_TARGET
+
+    parser.add_argument(
+        "tasks",
+        nargs="+",
+        metavar="TASK",
+        help="built-in scenario (paper-case1, paper-case2), random task random-N, a range "
+        "random-A:B (tasks A .. B-1) or a scenario YAML path",
+    )
+    parser.add_argument(
+        "--controllers",
+        nargs="+",
+        default=["planned+broyden", "direct+true"],
+        metavar="REF+J",
+        help="reference+jacobian pairs, e.g. " + " ".join(CONTROLLERS) + " (default: "
+        "planned+broyden direct+true, the paper's method against plain IBVS with the exact J)",
+    )
+    parser.add_argument(
+        "--seeds",
+        nargs="+",
+        type=int,
+        default=None,
+        metavar="SEED",
+        help="noise seeds, each run on every task (default: each task's own)",
+    )
+    parser.add_argument(
+        "--features",
+        choices=FEATURE_SOURCES,
+        default=None,
+        help="feature source (default: each task's)",
+    )
+    parser.add_argument(
+        "--renderer",
+        choices=RENDERERS,
+        default=None,
+        help="render engine of rendered features (default: each task's)",
+    )
+    parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument(
+        "--joint-error-target",
+        type=float,
+        default=JOINT_ERROR_TARGET,
+        metavar="RAD",
+        help=f"final joint error counted as on target (default {JOINT_ERROR_TARGET:g} rad)",
+    )
+    parser.add_argument(
+        "--json",
+        type=Path,
+        default=None,
+        metavar="PATH",
+        help="write the runs and the tally here",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the sub-command; returns the exit status (0, or 2 for a user error)."""
+    try:
+        return _run(args)
+    except DrakeIbvsError as error:
+        print(f"drake-ibvs compare: error: {error}", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
+    from drake_ibvs.diagram.compare import compare, format_table, summarize
+    from drake_ibvs.diagram.tasks import task_names
+
+    if not args.joint_error_target > 0:
+        raise DrakeIbvsError(
+            f"--joint-error-target must be > 0 rad, got {args.joint_error_target}."
+        )
+    tasks = task_names(args.tasks)
+    rows = compare(
+        tasks,
+        args.controllers,
+        args.seeds,
+        features=args.features,
+        renderer=args.renderer,
+        jobs=args.jobs,
+        progress=True,
+    )
+    summary = summarize(rows, args.controllers, args.joint_error_target)
+    print(format_table(summary, args.joint_error_target))
+    for row in rows:
+        if "error" in row:
+            print(
+                f"{row['task']} seed {row['seed']} {row['controller']}: error: {row['error']}",
+                file=sys.stderr,
+            )
+    if args.json is not None:
+        document = {
+            "tasks": tasks,
+            "controllers": args.controllers,
+            "seeds": args.seeds,
+            "summary": summary,
+            "runs": rows,
+        }
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps(document, indent=1) + "\n")
+        except OSError as error:
+            raise DrakeIbvsError(f"cannot write --json {args.json}: {error}") from error
+    return 0
