@@ -112,6 +112,36 @@ def test_initial_fit_recovers_the_map_then_hands_over_to_the_method(method):
         np.testing.assert_allclose(column, J_true[:, 0] + 0.5 * 100.0, rtol=1e-6)
 
 
+def test_initial_fit_counts_only_updates_that_saw_the_features():
+    """Increments with no feature seen are not among the fit's K updates."""
+    J_true = true_jacobian(9)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    est = BroydenJacobianEstimator(
+        M,
+        method="broyden",
+        broyden_step=0.3,
+        initial_covariance=1e13,
+        initial_fit_steps=schedule.num_moves,
+    )
+    driver = LinearPlantDriver(est, J_true)
+    q = Q_START.copy()
+    driver.sample(q)
+    for k in range(2 * N):
+        q = q + schedule.command(k * PERIOD) * PERIOD
+        s = J_true @ q + driver.s0
+        driver.sample(q, np.full(4 * M, np.nan) if k == 0 else s)  # joint 1 out: not seen
+    # The unseen image spoils both joint-1 increments (out, and back from it): 10 updates.
+    J = driver.jacobian_output()
+    np.testing.assert_array_equal(J[:, 0], 0.0)
+    np.testing.assert_allclose(J[:, 1:], J_true[:, 1:], rtol=0, atol=1e-9 * np.abs(J_true).max())
+    # So the next update is still least squares: with P = p I on the unexcited joint 1 it is
+    # the full secant, where a 0.3 Broyden step would go 30 % of the way.
+    dq = np.zeros(N)
+    dq[0] = 0.1
+    driver.sample(q + dq)
+    np.testing.assert_allclose(driver.jacobian_output()[:, 0], J_true[:, 0], rtol=1e-9)
+
+
 def test_initial_fit_averages_noisy_out_and_back_moves():
     """Least squares over the 2N moves averages the out and back secants of each joint; a full
     Broyden step keeps only the last one. With frame noise n_k the two secants of a joint are

@@ -7,6 +7,7 @@ import pytest
 
 from drake_ibvs import cli
 from drake_ibvs.diagram import compare as cmp
+from drake_ibvs.diagram.scenario import dump_scenario
 from drake_ibvs.diagram.tasks import load_task, task_names
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
@@ -31,6 +32,20 @@ def test_task_names_writes_out_ranges():
         task_names(["random-5:5"])
     with pytest.raises(DrakeIbvsError, match="random-N"):
         load_task("random-3:6")  # a range is not a task
+    with pytest.raises(DrakeIbvsError, match="leading"):
+        load_task("random-01")
+
+
+def test_task_names_are_files_only_when_a_file_exists(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "random-3").mkdir()  # a folder is not a scenario file
+    assert load_task("random-3").name == "random-3"
+    assert task_names(["random-3:5"]) == ["random-3", "random-4"]
+    with pytest.raises(DrakeIbvsError, match="YAML file that exists"):
+        load_task("random-3.yaml")
+    (tmp_path / "random-7").write_text(dump_scenario(load_task("paper-case2")))
+    assert load_task("random-7").name == "paper-case2"  # the file, not random task 7
+    assert task_names(["random-7"]) == ["random-7"]
 
 
 def _row(controller, converged=True, fov_exit=False, q_err=0.01, tool_mm=2.0, **extra):
@@ -61,6 +76,8 @@ def test_summarize_counts_and_takes_errors_over_the_runs_in_view():
         _row("a", converged=True, fov_exit=True, q_err=0.001),  # in view? no: left it
         {"task": "t", "controller": "a", "error": "planning failed"},
         _row("b", converged=False, q_err=0.5),
+        _row("c", tool_mm=None),
+        _row("c", tool_mm=4.0),
     ]
     a, b = cmp.summarize(rows, ["a", "b"])
     assert (a["runs"], a["errors"], a["converged_in_view"], a["fov_exit"]) == (5, 1, 2, 2)
@@ -70,6 +87,8 @@ def test_summarize_counts_and_takes_errors_over_the_runs_in_view():
     assert a["final_tool_position_error_mm"]["median"] == pytest.approx(2.0)
     assert a["max_path_deviation_mm"]["median"] == pytest.approx(20.0)
     assert b["converged_in_view"] == 0 and b["final_joint_error_rad"]["median"] is None
+    (c,) = cmp.summarize(rows, ["c"])  # a missing detail is left out of its statistic
+    assert c["converged_in_view"] == 2 and c["final_tool_position_error_mm"]["median"] == 4.0
     assert cmp.summarize(rows)[0]["controller"] == "a"  # default order: first appearance
     assert cmp.summarize(rows, ["a"], joint_error_target=0.05)[0]["within_joint_error_target"] == 2
     table = cmp.format_table([a, b])
@@ -92,10 +111,17 @@ def test_compare_runs_each_controller_on_each_task_and_seed():
 
 
 def test_compare_in_worker_processes_keeps_the_order():
-    rows = cmp.compare(["paper-case2", "paper-case1"], ["direct+true"], jobs=2)
-    assert [r["task"] for r in rows] == ["paper-case2", "paper-case1"]
-    assert [r["seed"] for r in rows] == [0, 0]  # the tasks' own seeds
-    assert all(r["summary"]["fov_exit"] for r in rows)
+    """Runs of very different lengths (a planned run converging at ~16 s against direct runs
+    leaving the image at ~1.6 s) come back in task, seed, controller order."""
+    tasks = ["paper-case1", "paper-case2"]
+    controllers = ["planned+broyden", "direct+true"]
+    rows = cmp.compare(tasks, controllers, seeds=[0, 1], jobs=2)
+    expected = [(t, s, c) for t in tasks for s in (0, 1) for c in controllers]
+    assert [(r["task"], r["seed"], r["controller"]) for r in rows] == expected
+    for row in rows:
+        planned = row["controller"] == "planned+broyden"
+        assert row["summary"]["fov_exit"] != planned
+        assert (row["summary"]["sim_time_s"] > 10.0) == planned
 
 
 def test_a_failed_run_is_a_result(monkeypatch):
@@ -109,6 +135,15 @@ def test_a_failed_run_is_a_result(monkeypatch):
     assert "summary" not in row and "planning at t = 1.3 s failed" in row["error"]
     assert cmp.summarize([row])[0]["errors"] == 1
 
+    def crashing(*args, **kwargs):
+        raise RuntimeError("MultibodyPlant: the discrete solver failed")
+
+    monkeypatch.setattr(simulate_module, "simulate", crashing)
+    rows = cmp.compare(["paper-case1", "paper-case2"], ["planned+broyden"])
+    assert [r["error"] for r in rows] == [
+        "RuntimeError('MultibodyPlant: the discrete solver failed')"
+    ] * 2
+
 
 @pytest.mark.parametrize(
     "kwargs, message",
@@ -116,14 +151,22 @@ def test_a_failed_run_is_a_result(monkeypatch):
         ({"tasks": []}, "at least one task"),
         ({"controllers": []}, "at least one controller"),
         ({"controllers": ["planned+exact"]}, "REFERENCE\\+JACOBIAN"),
-        ({"seeds": [-1]}, "non-negative"),
+        ({"seeds": [-1]}, "non-negative integers"),
+        ({"seeds": []}, "one or more"),
+        ({"seeds": [0.5]}, "non-negative integers"),
         ({"jobs": 0}, "positive integer"),
         ({"features": "images"}, "features must be one of"),
         ({"renderer": "ogre"}, "renderer must be one of"),
         ({"tasks": ["paper-case1", "no-such-task"]}, "no-such-task"),
     ],
 )
-def test_compare_rejects_bad_input_before_running(kwargs, message):
+def test_compare_rejects_bad_input_before_running(kwargs, message, monkeypatch):
+    import drake_ibvs.diagram.simulate as simulate_module
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(simulate_module, "simulate", no_run)
     args = {"tasks": ["paper-case1"], "controllers": ["direct+true"]} | kwargs
     with pytest.raises(DrakeIbvsError, match=message):
         cmp.compare(**args)
@@ -149,6 +192,9 @@ def test_command_prints_the_tally_and_writes_json(tmp_path, capsys):
         (["no-such-task"], "no-such-task"),
         (["paper-case1", "--jobs", "0"], "positive integer"),
         (["paper-case1", "--joint-error-target", "0"], "must be > 0"),
+        (["paper-case1", "--seeds", "-1"], "non-negative integers"),
+        (["no/such/task.yaml"], "YAML file that exists"),
+        (["paper-case1", "--json", "/proc/no/such/compare.json"], "cannot write --json"),
     ],
 )
 def test_command_bad_input_is_a_clear_error(argv, message, capsys):

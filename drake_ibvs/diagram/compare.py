@@ -5,13 +5,14 @@ A *controller* is a reference and a Jacobian, written ``REFERENCE+JACOBIAN`` as 
 paper's method, ``direct+true`` plain IBVS with the exact J (a ground-truth baseline), and so
 on (:data:`CONTROLLERS`). Each (task, noise seed, controller) is one
 :func:`~drake_ibvs.diagram.simulate.simulate` run, to convergence, a field-of-view exit or the
-task's duration; the runs can go to worker processes. A run that fails with a clear error (a
-planner failure, say) is a result, kept with its message, not the end of the comparison.
+task's duration; the runs can go to worker processes. A run that fails (a planner failure,
+say) is a result, kept with its message, not the end of the comparison.
 
-Per controller, :func:`summarize` counts the runs that converged in view, that left the image
-and that ended within the joint-error target, and gives the median and 90th percentile of the
-final joint error, the tool's position and rotation error (from the model, for analysis) and
-the knot LED's deviation from the straight line over the runs that converged in view.
+Per controller, :func:`summarize` counts the runs that converged in view, that left the image,
+that converged in view within the joint-error target and that failed, and gives the median
+and 90th percentile of the final joint error, the tool's position and rotation error (from the
+model, for analysis) and the knot LED's deviation from the straight line over the runs that
+converged in view.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import multiprocessing
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -55,6 +57,7 @@ CONTROLLERS = (
 )
 #: rad: the issue's final joint-error target.
 JOINT_ERROR_TARGET = 0.02
+_THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 #: Run details copied into each row.
 _DETAILS = (
     "stop_reason",
@@ -101,7 +104,7 @@ class RunSpec:
 
 def run_one(spec: RunSpec) -> dict[str, Any]:
     """Simulate one run; returns its row (the spec, then ``summary`` and the details of
-    ``_DETAILS``, or ``error``: the message of a clear failure)."""
+    ``_DETAILS``, or ``error``: why the run failed)."""
     from drake_ibvs.diagram.simulate import simulate
     from drake_ibvs.diagram.tasks import load_task
 
@@ -118,8 +121,8 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
             features=spec.features,
             renderer=spec.renderer,
         )
-    except DrakeIbvsError as error:
-        row["error"] = str(error)
+    except Exception as error:  # noqa: BLE001 - a failed run is a result, with its reason
+        row["error"] = str(error) if isinstance(error, DrakeIbvsError) else repr(error)
         return row
     row["summary"] = summary.to_dict()
     row.update({key: summary.details.get(key) for key in _DETAILS})
@@ -155,21 +158,26 @@ def compare(
     from drake_ibvs.diagram.tasks import load_task
 
     if not tasks:
-        raise DrakeIbvsError("compare: give at least one task.")
+        raise DrakeIbvsError("give at least one task.")
     if not controllers:
-        raise DrakeIbvsError("compare: give at least one controller.")
+        raise DrakeIbvsError("give at least one controller.")
     for controller in controllers:
         parse_controller(controller)
-    if seeds is not None and any(int(s) != s or s < 0 for s in seeds):
-        raise DrakeIbvsError(f"compare: seeds must be non-negative integers, got {list(seeds)}.")
-    if int(jobs) != jobs or jobs < 1:
-        raise DrakeIbvsError(f"compare: jobs must be a positive integer, got {jobs}.")
+    if seeds is not None:
+        seeds = list(seeds)
+        if not seeds or not all(
+            isinstance(s, int | np.integer) and not isinstance(s, bool) and s >= 0 for s in seeds
+        ):
+            raise DrakeIbvsError(
+                f"seeds must be one or more non-negative integers, got {seeds} (or None: each "
+                "task's own)."
+            )
+    if not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise DrakeIbvsError(f"jobs must be a positive integer, got {jobs!r}.")
     if features not in (None, *FEATURE_SOURCES):
-        raise DrakeIbvsError(
-            f"compare: features must be one of {FEATURE_SOURCES}, got {features!r}."
-        )
+        raise DrakeIbvsError(f"features must be one of {FEATURE_SOURCES}, got {features!r}.")
     if renderer not in (None, *RENDERERS):
-        raise DrakeIbvsError(f"compare: renderer must be one of {RENDERERS}, got {renderer!r}.")
+        raise DrakeIbvsError(f"renderer must be one of {RENDERERS}, got {renderer!r}.")
     for task in dict.fromkeys(tasks):
         load_task(task)  # a typo fails now, not after an hour of runs
     specs = [
@@ -180,6 +188,9 @@ def compare(
     ]
     with contextlib.ExitStack() as stack:
         if jobs > 1 and len(specs) > 1:
+            # One BLAS thread per worker: the workers share the cores (inherited at spawn).
+            for variable in _THREAD_VARIABLES:
+                os.environ.setdefault(variable, "1")
             context = multiprocessing.get_context("spawn")
             pool = stack.enter_context(context.Pool(min(int(jobs), len(specs))))
             results = pool.imap(run_one, specs, chunksize=1)
@@ -267,9 +278,11 @@ def format_table(
     lines = [header, "-" * len(header)]
     for s in summary:
         n = s["runs"]
+        w = max(3, len(str(n)))
         lines.append(
-            f"{s['controller']:20} {s['converged_in_view']:>5}/{n:<3} {s['fov_exit']:>4}/{n:<3} "
-            f"{s['within_joint_error_target']:>7}/{n:<3} {s['errors']:>6} "
+            f"{s['controller']:20} {s['converged_in_view']:>5}/{n:<{w}} "
+            f"{s['fov_exit']:>4}/{n:<{w}} {s['within_joint_error_target']:>7}/{n:<{w}} "
+            f"{s['errors']:>6} "
             f"{_median_p90(s['final_joint_error_rad'], '.3f'):>13} "
             f"{_median_p90(s['final_tool_position_error_mm'], '.1f'):>11} "
             f"{_median_p90(s['final_tool_rotation_error_deg'], '.1f'):>11} "

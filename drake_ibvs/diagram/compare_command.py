@@ -92,6 +92,12 @@ def _run(args: argparse.Namespace) -> int:
             f"--joint-error-target must be > 0 rad, got {args.joint_error_target}."
         )
     tasks = task_names(args.tasks)
+    if args.json is not None:  # a bad path fails now, not after the runs
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.touch()
+        except OSError as error:
+            raise DrakeIbvsError(f"cannot write --json {args.json}: {error}") from error
     rows = compare(
         tasks,
         args.controllers,

@@ -175,7 +175,7 @@ class EstimatorConfig:
 
     Attributes:
         forgetting: rho in (0, 1] (rls).
-        initial_covariance: P_0 = p I (rls).
+        initial_covariance: P_0 = p I (rls, and the initial fit).
         min_joint_step: no update while |dq| < this (rad).
         broyden_step: alpha in (0, 1] (broyden).
         initial_fit: fit the first J to the exploratory moves by least squares (both methods;

@@ -178,21 +178,35 @@ def random_task(
     )
 
 
-_RANDOM = re.compile(r"random-(\d+)")
-_RANDOM_RANGE = re.compile(r"random-(\d+):(\d+)")
+_RANDOM = re.compile(r"random-(0|[1-9]\d*)")
+_RANDOM_RANGE = re.compile(r"random-(0|[1-9]\d*):(0|[1-9]\d*)")
+
+
+def _is_random_name(name: str) -> bool:
+    """Whether ``name`` is to be read as random-N (or a malformed one): it starts with
+    ``random-``, is not a YAML file name and no file of that name exists."""
+    return (
+        name.startswith("random-")
+        and not name.endswith((".yaml", ".yml"))
+        and not Path(name).is_file()
+    )
 
 
 def load_task(name: str) -> Scenario:
     """A built-in scenario (``paper-case1``), a random task ``random-N`` (:func:`random_task`)
-    or a scenario YAML file (a path that exists wins over the other two readings).
+    or a scenario YAML file (as :func:`~drake_ibvs.diagram.scenario.load_scenario`; a file
+    named like a random task is read as the file).
 
     Raises:
         DrakeIbvsError: an unknown name, a malformed ``random-N`` or a bad YAML file.
     """
-    if name.startswith("random-") and not Path(name).exists():
+    if _is_random_name(name):
         match = _RANDOM.fullmatch(name)
         if match is None:
-            raise DrakeIbvsError(f"scenario {name!r}: a random task is random-N, N a seed >= 0.")
+            raise DrakeIbvsError(
+                f"scenario {name!r}: a random task is random-N, N a seed >= 0 without leading "
+                "zeros (drake-ibvs compare also takes ranges random-A:B)."
+            )
         return random_task(int(match.group(1)))
     return load_scenario(name)
 
@@ -206,8 +220,8 @@ def task_names(specs: Sequence[str]) -> list[str]:
     """
     names: list[str] = []
     for spec in specs:
-        match = _RANDOM_RANGE.fullmatch(spec)
-        if match is None or Path(spec).exists():
+        match = _RANDOM_RANGE.fullmatch(spec) if _is_random_name(spec) else None
+        if match is None:
             names.append(spec)
             continue
         first, stop = int(match.group(1)), int(match.group(2))

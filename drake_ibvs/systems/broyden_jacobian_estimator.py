@@ -67,7 +67,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         period: sample period (s), the camera period.
         initial_jacobian: (4M, N) or (4M N,) initial J; zeros by default (filled in by the
             exploratory motions).
-        initial_covariance: p > 0, P_0 = p I (rad^-2), "rls" only.
+        initial_covariance: p > 0, P_0 = p I (rad^-2), for "rls" and the initial fit (large:
+            the fit is then the least-squares fit of the increments alone).
         max_covariance: eigenvalue cap of P (rad^-2); defaults to ``initial_covariance``.
         min_joint_step: no update while |dq| < this (rad).
         broyden_step: alpha in (0, 1] for "broyden".
@@ -199,7 +200,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         )
 
     def covariance(self, context: Context) -> np.ndarray:
-        """The current RLS covariance P, (N, N) (constant for "broyden")."""
+        """The current RLS covariance P, (N, N) (for "broyden", changed by the initial fit
+        only)."""
         return (
             context.get_discrete_state(self._P_index)
             .get_value()
