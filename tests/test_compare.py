@@ -96,6 +96,34 @@ def test_summarize_counts_and_takes_errors_over_the_runs_in_view():
     assert table.splitlines()[-2].split()[:2] == ["b", "0/1"]
 
 
+def test_write_report_writes_the_tally_and_one_figure_per_quantity(tmp_path):
+    import cv2
+
+    rows = [
+        _row("planned+broyden", q_err=0.01),
+        _row("planned+broyden", q_err=0.03),
+        _row("direct+true", converged=False, fov_exit=True),
+        {"task": "t", "controller": "direct+true", "error": "planning failed"},
+        _row("direct+true", converged=False),  # in view, not settled
+    ]
+    written = cmp.write_report(tmp_path / "report", rows)
+    assert [p.name for p in written] == [
+        "compare.json",
+        "outcomes.png",
+        "joint_error.png",
+        "tool_error.png",
+        "path_deviation.png",
+    ]
+    document = json.loads(written[0].read_text())
+    assert document["summary"] == cmp.summarize(rows)
+    assert document["runs"] == rows
+    for png in written[1:]:
+        image = cv2.imread(str(png))
+        assert image is not None and image.shape[0] > 100 and image.shape[1] > 300
+    with pytest.raises(DrakeIbvsError, match="cannot write the report"):
+        cmp.write_report(written[0] / "inside-a-file", rows)
+
+
 def test_compare_runs_each_controller_on_each_task_and_seed():
     rows = cmp.compare(["paper-case1"], ["direct+true"], seeds=[0, 1])
     assert [(r["task"], r["seed"], r["controller"]) for r in rows] == [
@@ -174,8 +202,16 @@ def test_compare_rejects_bad_input_before_running(kwargs, message, monkeypatch):
 
 def test_command_prints_the_tally_and_writes_json(tmp_path, capsys):
     path = tmp_path / "out" / "compare.json"
+    report = tmp_path / "report"
     argv = ["compare", "paper-case1", "--controllers", "direct+true", "--json", str(path)]
-    assert cli.main(argv) == 0
+    assert cli.main([*argv, "--output-dir", str(report)]) == 0
+    assert sorted(p.name for p in report.iterdir()) == [
+        "compare.json",
+        "joint_error.png",
+        "outcomes.png",
+        "path_deviation.png",
+        "tool_error.png",
+    ]
     out = capsys.readouterr().out
     assert "direct+true" in out and "0/1" in out
     document = json.loads(path.read_text())
@@ -195,6 +231,7 @@ def test_command_prints_the_tally_and_writes_json(tmp_path, capsys):
         (["paper-case1", "--seeds", "-1"], "non-negative integers"),
         (["no/such/task.yaml"], "YAML file that exists"),
         (["paper-case1", "--json", "/proc/no/such/compare.json"], "cannot write --json"),
+        (["paper-case1", "--output-dir", "/proc/no/such"], "cannot write --output-dir"),
     ],
 )
 def test_command_bad_input_is_a_clear_error(argv, message, capsys):

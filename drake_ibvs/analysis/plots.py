@@ -1,15 +1,20 @@
-"""Plots of a servoing run (matplotlib, Agg backend; imports no system or diagram).
+"""Plots of a servoing run and of a comparison of controllers (matplotlib, Agg backend;
+imports no system or diagram).
 
 One ``plot_*`` function per quantity; each writes one PNG and returns its path:
 
 * :func:`plot_image_tracks`: one camera's image plane, planned vs executed feature tracks (as the
   paper's Fig. 7 and 8);
 * :func:`plot_image_error`: the RMS image error |s - s_goal| over time (the paper's Fig. 9);
-* :func:`plot_joint_errors`: q - q_goal over time.
+* :func:`plot_joint_errors`: q - q_goal over time;
+* :func:`plot_outcomes`: per controller, how its runs ended (``drake_ibvs.diagram.compare``);
+* :func:`plot_error_distribution`: per controller, one final error over its runs that converged
+  in view.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -18,7 +23,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["plot_image_error", "plot_image_tracks", "plot_joint_errors"]
+__all__ = [
+    "plot_error_distribution",
+    "plot_image_error",
+    "plot_image_tracks",
+    "plot_joint_errors",
+    "plot_outcomes",
+]
 
 
 def plot_image_tracks(
@@ -163,6 +174,121 @@ def plot_joint_errors(
     ax.grid(True, alpha=0.3)
     ax.set_title(title or "joint errors")
     ax.legend(fontsize=8, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+#: How a run of a comparison ended: the tally key, the label and the colour of its bar.
+_OUTCOMES = (
+    ("converged_in_view", "converged in view", "C2"),
+    ("fov_exit", "left the image", "C3"),
+    ("not_settled", "in view, not settled", "0.6"),
+    ("errors", "failed (error)", "k"),
+)
+
+
+def plot_outcomes(path: str | Path, summary: Sequence[dict], title: str = "") -> Path:
+    """How each controller's runs ended, as stacked horizontal bars.
+
+    Args:
+        path: output PNG.
+        summary: the tally of :func:`drake_ibvs.diagram.compare.summarize` (one dict per
+            controller with ``runs``, ``converged_in_view``, ``fov_exit`` and ``errors``).
+        title: axes title.
+    """
+    path = Path(path)
+    names = [s["controller"] for s in summary]
+    counts = {
+        key: np.array([s.get(key, 0) for s in summary], dtype=float)
+        for key, _, _ in _OUTCOMES
+        if key != "not_settled"
+    }
+    runs = np.array([s["runs"] for s in summary], dtype=float)
+    counts["not_settled"] = (
+        runs - counts["converged_in_view"] - counts["fov_exit"] - counts["errors"]
+    )
+    fig, ax = plt.subplots(figsize=(6.4, 0.9 + 0.45 * max(len(names), 1)))
+    left = np.zeros(len(names))
+    y = np.arange(len(names))
+    for key, label, color in _OUTCOMES:
+        ax.barh(y, counts[key], left=left, color=color, label=label, height=0.6)
+        for yi, x0, n in zip(y, left, counts[key], strict=True):
+            if n > 0:
+                ax.text(
+                    x0 + n / 2,
+                    yi,
+                    f"{n:.0f}",
+                    ha="center",
+                    va="center",
+                    fontsize=8,
+                    color="w" if color in ("k", "C3") else "k",
+                )
+        left = left + counts[key]
+    ax.set_yticks(y, names)
+    ax.invert_yaxis()
+    ax.set_xlabel("runs")
+    ax.set_xlim(0, max(float(runs.max(initial=0.0)), 1.0))
+    ax.set_title(title or "how the runs ended", pad=22)
+    ax.legend(fontsize=8, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.0), frameon=False)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def plot_error_distribution(
+    path: str | Path,
+    values: dict[str, np.ndarray],
+    label: str,
+    target: float | None = None,
+    title: str = "",
+) -> Path:
+    """One final error per run, a box (median, quartiles, 5-95 % whiskers) and the runs as dots
+    per controller.
+
+    Args:
+        path: output PNG.
+        values: controller -> (K,) the error of each of its runs that converged in view (NaN
+            entries are left out; a controller with none gets an empty row).
+        label: the quantity and its unit, for the axis (e.g. "final joint error (rad)").
+        target: a target value, drawn as a vertical line.
+        title: axes title.
+    """
+    path = Path(path)
+    names = list(values)
+    data = [np.asarray(values[n], dtype=float) for n in names]
+    data = [d[np.isfinite(d)] for d in data]
+    fig, ax = plt.subplots(figsize=(6.4, 0.9 + 0.45 * max(len(names), 1)))
+    y = np.arange(len(names))
+    filled = [i for i, d in enumerate(data) if d.size]
+    if filled:
+        ax.boxplot(
+            [data[i] for i in filled],
+            positions=y[filled],
+            orientation="horizontal",
+            whis=(5, 95),
+            widths=0.5,
+            showfliers=False,
+        )
+    rng = np.random.default_rng(0)  # vertical jitter of the dots, for legibility only
+    for i, d in enumerate(data):
+        ax.plot(
+            d, y[i] + rng.uniform(-0.15, 0.15, d.size), ".", color="C0", alpha=0.4, markersize=3
+        )
+    if target is not None:
+        ax.axvline(target, color="C3", linestyle="--", linewidth=1.0, label="target")
+        ax.legend(fontsize=8)
+    ax.set_yticks(y, [f"{n} ({d.size})" for n, d in zip(names, data, strict=True)])
+    ax.invert_yaxis()
+    ax.set_xlabel(label)
+    positive = np.concatenate(data) if data else np.zeros(0)
+    positive = positive[positive > 0]
+    if positive.size and positive.max() > 30 * positive.min():
+        ax.set_xscale("log")
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.set_title(title or "runs that converged in view")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

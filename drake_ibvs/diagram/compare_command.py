@@ -66,6 +66,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help=f"final joint error counted as on target (default {JOINT_ERROR_TARGET:g} rad)",
     )
     parser.add_argument(
+        "--output-dir",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="write compare.json, outcomes.png and the error distributions (joint_error.png, "
+        "tool_error.png, path_deviation.png) here",
+    )
+    parser.add_argument(
         "--json",
         type=Path,
         default=None,
@@ -84,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from drake_ibvs.diagram.compare import compare, format_table, summarize
+    from drake_ibvs.diagram.compare import compare, format_table, summarize, write_report
     from drake_ibvs.diagram.tasks import task_names
 
     if not args.joint_error_target > 0:
@@ -92,12 +100,17 @@ def _run(args: argparse.Namespace) -> int:
             f"--joint-error-target must be > 0 rad, got {args.joint_error_target}."
         )
     tasks = task_names(args.tasks)
-    if args.json is not None:  # a bad path fails now, not after the runs
+    for option, path in (("--json", args.json), ("--output-dir", args.output_dir)):
+        if path is None:  # a bad path fails now, not after the runs
+            continue
         try:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
-            args.json.touch()
+            if option == "--json":
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.touch()
+            else:
+                path.mkdir(parents=True, exist_ok=True)
         except OSError as error:
-            raise DrakeIbvsError(f"cannot write --json {args.json}: {error}") from error
+            raise DrakeIbvsError(f"cannot write {option} {path}: {error}") from error
     rows = compare(
         tasks,
         args.controllers,
@@ -124,8 +137,10 @@ def _run(args: argparse.Namespace) -> int:
             "runs": rows,
         }
         try:
-            args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(json.dumps(document, indent=1) + "\n")
         except OSError as error:
             raise DrakeIbvsError(f"cannot write --json {args.json}: {error}") from error
+    if args.output_dir is not None:
+        write_report(args.output_dir, rows, args.controllers, args.joint_error_target)
+        print(f"report in {args.output_dir}", file=sys.stderr)
     return 0
