@@ -37,4 +37,4 @@ def test_notebook_runs(path: Path, tmp_path: Path) -> None:
     # Section 6: on the random tasks the planned runs stay in view more often than plain IBVS.
     tally = next(line for line in lines if line.startswith("converged in view:"))
     counts = ast.literal_eval(tally.split(":", 1)[1].strip())
-    assert counts["planned + broyden"] > counts["direct + true"]
+    assert counts["planned+broyden"] > counts["direct+true"]
