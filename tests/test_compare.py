@@ -173,6 +173,28 @@ def test_a_failed_run_is_a_result(monkeypatch):
     ] * 2
 
 
+def test_command_reports_each_failure_reason_once(monkeypatch, capsys):
+    import drake_ibvs.diagram.simulate as simulate_module
+
+    def failing(*args, **kwargs):
+        raise DrakeIbvsError("the gl renderer (RenderEngineGl) cannot start")
+
+    monkeypatch.setattr(simulate_module, "simulate", failing)
+    argv = ["compare", "paper-case1", "paper-case2", "--seeds", "0", "1", "2"]
+    assert cli.main(argv) == 0  # failed runs are results
+    out, err = capsys.readouterr()
+    rows = out.splitlines()[2:4]  # the tally: 6 runs per controller, all failed
+    assert [row.split()[:5] for row in rows] == [
+        ["planned+broyden", "0/6", "0/6", "0/6", "6"],
+        ["direct+true", "0/6", "0/6", "0/6", "6"],
+    ]
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert lines == [
+        "paper-case1 seed 0 planned+broyden and 11 more runs: error: the gl renderer "
+        "(RenderEngineGl) cannot start"
+    ]
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [

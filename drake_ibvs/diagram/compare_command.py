@@ -122,12 +122,15 @@ def _run(args: argparse.Namespace) -> int:
     )
     summary = summarize(rows, args.controllers, args.joint_error_target)
     print(format_table(summary, args.joint_error_target))
+    failures: dict[str, list[dict]] = {}
     for row in rows:
         if "error" in row:
-            print(
-                f"{row['task']} seed {row['seed']} {row['controller']}: error: {row['error']}",
-                file=sys.stderr,
-            )
+            failures.setdefault(row["error"], []).append(row)
+    for message, failed in failures.items():  # each reason once, with the runs it stopped
+        first = failed[0]
+        where = f"{first['task']} seed {first['seed']} {first['controller']}"
+        more = f" and {len(failed) - 1} more runs" if len(failed) > 1 else ""
+        print(f"{where}{more}: error: {message}", file=sys.stderr)
     if args.json is not None:
         document = {
             "tasks": tasks,
