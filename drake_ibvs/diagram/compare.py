@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import itertools
 import json
 import multiprocessing
 import os
@@ -30,7 +31,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS, TRUE_JACOBIANS
+from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS, TRUE_JACOBIANS, Scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 __all__ = [
@@ -105,16 +106,22 @@ class RunSpec:
     renderer: str | None = None
 
 
-def run_one(spec: RunSpec) -> dict[str, Any]:
+def run_one(spec: RunSpec, scenario: Scenario | None = None) -> dict[str, Any]:
     """Simulate one run; returns its row (the spec, then ``summary`` and the details of
-    ``_DETAILS``, or ``error``: why the run failed)."""
+    ``_DETAILS``, or ``error``: why the run failed).
+
+    Args:
+        spec: the run.
+        scenario: ``spec.task`` already loaded (None: load it here).
+    """
     from drake_ibvs.diagram.simulate import simulate
     from drake_ibvs.diagram.tasks import load_task
 
     row: dict[str, Any] = dataclasses.asdict(spec)
     reference, jacobian = parse_controller(spec.controller)
     try:
-        scenario = load_task(spec.task)
+        if scenario is None:
+            scenario = load_task(spec.task)
         row["seed"] = scenario.features.seed if spec.seed is None else spec.seed
         summary = simulate(
             scenario,
@@ -130,6 +137,11 @@ def run_one(spec: RunSpec) -> dict[str, Any]:
     row["summary"] = summary.to_dict()
     row.update({key: summary.details.get(key) for key in _DETAILS})
     return row
+
+
+def _run_pair(pair: tuple[RunSpec, Scenario]) -> dict[str, Any]:
+    """:func:`run_one` of a (spec, scenario) pair (``Pool.imap`` passes one argument)."""
+    return run_one(*pair)
 
 
 def compare(
@@ -181,14 +193,15 @@ def compare(
         raise DrakeIbvsError(f"features must be one of {FEATURE_SOURCES}, got {features!r}.")
     if renderer not in (None, *RENDERERS):
         raise DrakeIbvsError(f"renderer must be one of {RENDERERS}, got {renderer!r}.")
-    for task in dict.fromkeys(tasks):
-        load_task(task)  # a typo fails now, not after an hour of runs
+    # Each task loaded once, here: a typo fails now, not after an hour of runs.
+    scenarios = {task: load_task(task) for task in dict.fromkeys(tasks)}
     specs = [
         RunSpec(task, controller, None if seed is None else int(seed), features, renderer)
         for task in tasks
         for seed in (seeds if seeds is not None else [None])
         for controller in controllers
     ]
+    work = [(spec, scenarios[spec.task]) for spec in specs]
     with contextlib.ExitStack() as stack:
         if jobs > 1 and len(specs) > 1:
             # One BLAS thread per worker: the workers share the cores (inherited at spawn).
@@ -196,9 +209,9 @@ def compare(
                 os.environ.setdefault(variable, "1")
             context = multiprocessing.get_context("spawn")
             pool = stack.enter_context(context.Pool(min(int(jobs), len(specs))))
-            results = pool.imap(run_one, specs, chunksize=1)
+            results = pool.imap(_run_pair, work, chunksize=1)  # lazily, in order
         else:
-            results = map(run_one, specs)
+            results = itertools.starmap(run_one, work)
         # disable=None: a bar only on a terminal.
         bar = stack.enter_context(
             tqdm(total=len(specs), file=sys.stderr, disable=None if progress else True, unit="run")
@@ -208,6 +221,15 @@ def compare(
             rows.append(row)
             bar.update()
     return rows
+
+
+def _converged_in_view(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows of runs that converged without a feature leaving the image."""
+    return [
+        row
+        for row in rows
+        if "summary" in row and row["summary"]["converged"] and not row["summary"]["fov_exit"]
+    ]
 
 
 def _column(rows: list[dict[str, Any]], key: str) -> np.ndarray:
@@ -236,9 +258,7 @@ def summarize(
     for controller in controllers:
         runs = [row for row in rows if row["controller"] == controller]
         done = [row for row in runs if "summary" in row]
-        good = [
-            row for row in done if row["summary"]["converged"] and not row["summary"]["fov_exit"]
-        ]
+        good = _converged_in_view(done)
 
         errors = _column(good, "final_joint_error_rad")
         out.append(
@@ -339,15 +359,8 @@ def write_report(
     for key, label, filename in _REPORT_ERRORS:
         values = {}
         for name in names:
-            good = [
-                row
-                for row in rows
-                if row["controller"] == name
-                and "summary" in row
-                and row["summary"]["converged"]
-                and not row["summary"]["fov_exit"]
-            ]
-            values[name] = _column(good, key)
+            runs = [row for row in rows if row["controller"] == name]
+            values[name] = _column(_converged_in_view(runs), key)
         target = joint_error_target if key == "final_joint_error_rad" else None
         written.append(plots.plot_error_distribution(directory / filename, values, label, target))
     return written
