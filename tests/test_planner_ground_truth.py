@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from drake_ibvs.geometry import ESTIMATORS, DrakeIbvsError, PlanResult, plan_trajectory
@@ -159,6 +159,19 @@ def test_noise_free_defective_screw_is_exact(method: str, spec: dict[str, Any]) 
 @pytest.mark.parametrize("method", METHODS)
 @SETTINGS
 @given(spec=task_specs("pure_translation"))
+# 1 mm: the linear estimate's sigma_2 (H - I) was 5e-10 of sigma_1, taken for a rotation.
+@example(
+    spec={
+        "seed": 0,
+        "kind": "pure_translation",
+        "num_points": 5,
+        "knot_index": 0,
+        "views": 1,
+        "rotation_deg": 0.0,
+        "translation_mm": 1.0,
+        "num_extra_poses": 1,
+    }
+)
 def test_noise_free_pure_translation_is_exact(method: str, spec: dict[str, Any]) -> None:
     _require(method)
     task, views = _build(spec), spec["views"]

@@ -18,6 +18,14 @@ from drake_ibvs.geometry.errors import DrakeIbvsError
 #: (a 0.19 mm pitch over a 136 deg turn, task 659 of benchmarks/planner.py), so 1e-10 keeps
 #: two decades on either side; noisy estimates sit far above both.
 DEGENERACY_TOLERANCE = 1e-10
+#: sigma_2 (H - I) / |H| below which the motion is a pure translation (rank-one H - I). An
+#: estimate of a pure translation carries a sigma_2 of estimation error that does not shrink
+#: with the translation, so a test relative to sigma_1 took small translations for rotations
+#: (noise-free linear estimates of 1-20 mm: 5e-10 to 1.3e-10 of sigma_1). Relative to |H|,
+#: 100 noise-free tasks per kind gave at most 1.1e-10 for pure translations (linear and
+#: bundle methods) and at least 1.1e-3 for turns of 0.5 deg or more. sqrt(eps) sits between,
+#: and below it the eigenvalues e^{+-i theta} of a near-defective H are not resolved anyway.
+TRANSLATION_TOLERANCE = 1e-8
 
 
 @dataclass(frozen=True)
@@ -68,7 +76,7 @@ def analyse_screw(H: np.ndarray, plane_at_infinity: np.ndarray | None = None) ->
     scale = max(singular[0], 1e-300)
     if singular[0] < DEGENERACY_TOLERANCE:
         kind = "identity"
-    elif singular[1] < DEGENERACY_TOLERANCE * scale:
+    elif singular[1] < TRANSLATION_TOLERANCE * np.linalg.norm(Hn, 2):
         kind = "pure_translation"
     elif singular[2] < DEGENERACY_TOLERANCE * scale:
         kind = "pure_rotation"
