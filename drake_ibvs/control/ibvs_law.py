@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dposv
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
@@ -45,6 +46,7 @@ __all__ = [
     "damped_least_squares",
     "damped_pseudo_inverse",
     "ibvs_joint_velocity",
+    "ibvs_joint_velocity_unchecked",
     "joint_velocity_limits",
     "scale_to_limits",
 ]
@@ -177,9 +179,10 @@ def damped_least_squares(
 ) -> np.ndarray:
     """x = J^+ b with the damped pseudo-inverse, without forming it.
 
-    For mu > 0 this solves the regularised normal equations (J^T J + mu^2 I) x = J^T b (one
-    N x N solve, a third of the cost of the SVD of :func:`damped_pseudo_inverse`, the same x);
-    for mu = 0 it applies the Moore-Penrose pseudo-inverse.
+    For mu > 0 this solves the regularised normal equations (J^T J + mu^2 I) x = J^T b, a
+    positive-definite N x N system, by Cholesky (LAPACK ``dposv``: a fraction of the cost of
+    the SVD of :func:`damped_pseudo_inverse`, the same x); for mu = 0 it applies the
+    Moore-Penrose pseudo-inverse.
 
     Args:
         J: (m, N) matrix.
@@ -193,7 +196,10 @@ def damped_least_squares(
         return damped_pseudo_inverse(J, damping) @ b
     normal = J.T @ J
     normal.flat[:: normal.shape[0] + 1] += damping**2
-    return np.linalg.solve(normal, J.T @ b)
+    _, x, info = dposv(normal, J.T @ b, overwrite_a=True, overwrite_b=True)
+    if info != 0:  # not positive definite in floating point: non-finite or huge entries
+        return damped_pseudo_inverse(J, damping) @ b
+    return x
 
 
 def ibvs_joint_velocity(
@@ -235,19 +241,42 @@ def ibvs_joint_velocity(
     if not isinstance(gain, GainSchedule) and not gain > 0.0:
         raise DrakeIbvsError(f"The servo gain must be > 0 (1/s), got {gain}.")
     limits = joint_velocity_limits(max_joint_velocity, J.shape[1])
-
-    rows = np.isfinite(s) & np.isfinite(s_star) & np.isfinite(J).all(axis=1)
-    error = s[rows] - s_star[rows]  # (r,) pixels
-    if isinstance(gain, GainSchedule):
-        gain = gain(math.sqrt(error @ error / error.size) if error.size else math.inf)
-    desired_rate = -gain * error  # (r,) pixels/s
+    rate = None
     if s_star_rate is not None:
         rate = np.asarray(s_star_rate, dtype=float)
         if rate.shape != s.shape:
             raise DrakeIbvsError(f"ds*/dt must have shape {s.shape}, got {rate.shape}.")
-        feedforward = rate[rows]
-        desired_rate = desired_rate + np.where(np.isfinite(feedforward), feedforward, 0.0)
-    if not rows.any():
-        return np.zeros(J.shape[1])
-    q_dot = damped_least_squares(J[rows], desired_rate, damping)
+    return ibvs_joint_velocity_unchecked(J, s, s_star, gain, rate, limits, damping)
+
+
+def ibvs_joint_velocity_unchecked(
+    J: np.ndarray,
+    s: np.ndarray,
+    s_star: np.ndarray,
+    gain: float | GainSchedule,
+    s_star_rate: np.ndarray | None,
+    limits: np.ndarray | None,
+    damping: float,
+) -> np.ndarray:
+    """:func:`ibvs_joint_velocity` for a caller that has checked its arguments: float arrays
+    of matching shapes, limits from :func:`joint_velocity_limits` (a sampled controller, once
+    per period)."""
+    if math.isfinite(J.sum() + s.sum() + s_star.sum()):  # every row usable (the common case)
+        error = s - s_star
+        J_used = J
+    else:
+        rows = np.isfinite(s) & np.isfinite(s_star) & np.isfinite(J).all(axis=1)
+        if not rows.any():
+            return np.zeros(J.shape[1])
+        error = s[rows] - s_star[rows]  # (r,) pixels
+        J_used = J[rows]
+    if isinstance(gain, GainSchedule):
+        gain = gain(math.sqrt(error @ error / error.size))
+    desired_rate = -gain * error  # (r,) pixels/s
+    if s_star_rate is not None:
+        feedforward = s_star_rate if J_used is J else s_star_rate[rows]
+        if not math.isfinite(feedforward.sum()):
+            feedforward = np.where(np.isfinite(feedforward), feedforward, 0.0)
+        desired_rate = desired_rate + feedforward
+    q_dot = damped_least_squares(J_used, desired_rate, damping)
     return scale_to_limits(q_dot, limits)

@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg.lapack import dpotrf
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
@@ -45,7 +46,9 @@ __all__ = [
     "DEFAULT_MIN_COVARIANCE",
     "DEFAULT_MIN_JOINT_STEP",
     "broyden_update",
+    "broyden_update_unchecked",
     "rls_update",
+    "rls_update_unchecked",
 ]
 
 #: rho: memory of 1 / (1 - rho) = 20 samples = 2 s at the paper's 100 ms camera period, short
@@ -110,8 +113,20 @@ def broyden_update(
     _check_shapes(J, ds, dq)
     if not 0.0 < alpha <= 1.0:
         raise DrakeIbvsError(f"Broyden step alpha must be in (0, 1], got {alpha}.")
+    if not _excited(dq, min_step):
+        return J
+    return broyden_update_unchecked(J, ds, dq, alpha)
+
+
+def broyden_update_unchecked(
+    J: np.ndarray, ds: np.ndarray, dq: np.ndarray, alpha: float
+) -> np.ndarray:
+    """:func:`broyden_update` for a caller that has checked its arguments: float arrays of
+    matching shapes, alpha in (0, 1] and |dq| > 0 (a sampled estimator, once per period)."""
     rows = np.isfinite(ds)
-    if not _excited(dq, min_step) or not rows.any():
+    if rows.all():
+        return J + (alpha / (dq @ dq)) * np.outer(ds - J @ dq, dq)
+    if not rows.any():
         return J
     residual = ds[rows] - J[rows] @ dq  # (r,)
     J_new = J.copy()
@@ -170,22 +185,54 @@ def rls_update(
         raise DrakeIbvsError(
             f"max_covariance ({max_covariance}) must be >= min_covariance ({min_covariance})."
         )
-    rows = np.isfinite(ds)
-    if not _excited(dq, min_step) or not rows.any():
+    if not _excited(dq, min_step):
         return J, P
+    return rls_update_unchecked(J, P, ds, dq, forgetting, max_covariance, min_covariance)
 
+
+def rls_update_unchecked(
+    J: np.ndarray,
+    P: np.ndarray,
+    ds: np.ndarray,
+    dq: np.ndarray,
+    forgetting: float,
+    max_covariance: float | None,
+    min_covariance: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rls_update` for a caller that has checked its arguments: float arrays of matching
+    shapes, valid bounds and |dq| > 0 (a sampled estimator, once per period)."""
+    rows = np.isfinite(ds)
+    if not rows.any():
+        return J, P
     P_dq = P @ dq  # (N,); dq^T P = (P dq)^T since P is symmetric
     denom = forgetting + dq @ P_dq
-    residual = ds[rows] - J[rows] @ dq
-    J_new = J.copy()
-    J_new[rows] += np.outer(residual, P_dq / denom)
+    if rows.all():
+        J_new = J + np.outer(ds - J @ dq, P_dq / denom)
+    else:
+        J_new = J.copy()
+        J_new[rows] += np.outer(ds[rows] - J[rows] @ dq, P_dq / denom)
 
     P_new = (P - np.outer(P_dq, P_dq) / denom) / forgetting
     P_new = 0.5 * (P_new + P_new.T)
-    eigvals, eigvecs = np.linalg.eigh(P_new)
-    upper = np.inf if max_covariance is None else max_covariance
-    clipped = np.clip(eigvals, min_covariance, upper)
+    return J_new, _clip_eigenvalues(P_new, min_covariance, max_covariance)
+
+
+def _clip_eigenvalues(P: np.ndarray, low: float, high: float | None) -> np.ndarray:
+    """P (symmetric) with its eigenvalues clipped to [low, high] (high None: no upper bound).
+
+    Two Cholesky factorisations prove the common case, every eigenvalue strictly inside, in a
+    fraction of the eigendecomposition's time; P is then returned as it is, as the clip would.
+    """
+    n = P.shape[0]
+    shift = np.eye(n)
+    inside = dpotrf(P - low * shift, lower=True, clean=False, overwrite_a=True)[1] == 0
+    if inside and high is not None:
+        inside = dpotrf(high * shift - P, lower=True, clean=False, overwrite_a=True)[1] == 0
+    if inside:
+        return P
+    eigvals, eigvecs = np.linalg.eigh(P)
+    clipped = np.clip(eigvals, low, np.inf if high is None else high)
     if np.any(clipped != eigvals):
-        P_new = (eigvecs * clipped) @ eigvecs.T
-        P_new = 0.5 * (P_new + P_new.T)
-    return J_new, P_new
+        P = (eigvecs * clipped) @ eigvecs.T
+        P = 0.5 * (P + P.T)
+    return P

@@ -10,8 +10,10 @@ Ports (M feature points, N joints):
 * input ``q`` (N): measured joint positions (rad);
 * output ``jacobian`` (4M * N): the estimate J, row-major (``J.reshape(4 * M, N)``).
 
-Discrete state (groups): J (4M N), P (N N), s_prev (4M), q_prev (N), have_prev (1),
-q_hold (N), have_hold (1), fitted (1). Every ``period`` s: with ds = s - s_prev and
+Discrete state, two groups: ``J`` (4M N, the output) and the estimator's memory, one vector
+laid out as P (N N), s_prev (4M), q_prev (N), q_hold (N), then the flags have_prev, have_hold
+and fitted (the updates made by the initial fit) — one vector, because each group costs a
+read and a write per update. Every ``period`` s: with ds = s - s_prev and
 dq = q - q_prev, update J (and P); then (s, q) become the previous sample. If
 |dq| < ``min_joint_step`` the update is skipped and the previous sample is *kept*, so that a
 slow motion is still measured over a longer baseline.
@@ -36,6 +38,8 @@ features computed directly from the plant at the sample instant.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 
@@ -44,8 +48,8 @@ from drake_ibvs.control.jacobian_update import (
     DEFAULT_INITIAL_COVARIANCE,
     DEFAULT_MIN_COVARIANCE,
     DEFAULT_MIN_JOINT_STEP,
-    broyden_update,
-    rls_update,
+    broyden_update_unchecked,
+    rls_update_unchecked,
 )
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
@@ -158,15 +162,10 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._features_port = self.DeclareVectorInputPort("features", self._num_features)
         self._q_port = self.DeclareVectorInputPort("q", self._num_joints)
         self._J_index = self.DeclareDiscreteState(J0.ravel())
-        self._P_index = self.DeclareDiscreteState(
-            (initial_covariance * np.eye(self._num_joints)).ravel()
-        )
-        self._s_prev_index = self.DeclareDiscreteState(self._num_features)
-        self._q_prev_index = self.DeclareDiscreteState(self._num_joints)
-        self._have_prev_index = self.DeclareDiscreteState(1)
-        self._q_hold_index = self.DeclareDiscreteState(self._num_joints)
-        self._have_hold_index = self.DeclareDiscreteState(1)
-        self._fitted_index = self.DeclareDiscreteState(1)  # updates made by the initial fit
+        self._memory = _MemoryLayout(self._num_features, self._num_joints)
+        memory = np.zeros(self._memory.size)
+        memory[self._memory.P] = (initial_covariance * np.eye(self._num_joints)).ravel()
+        self._memory_index = self.DeclareDiscreteState(memory)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._jacobian_port = self.DeclareStateOutputPort("jacobian", self._J_index)
 
@@ -202,60 +201,76 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
     def covariance(self, context: Context) -> np.ndarray:
         """The current RLS covariance P, (N, N) (for "broyden", changed by the initial fit
         only)."""
-        return (
-            context.get_discrete_state(self._P_index)
-            .get_value()
-            .reshape(self._num_joints, self._num_joints)
-            .copy()
-        )
+        memory = context.get_discrete_state(self._memory_index).get_value()
+        return memory[self._memory.P].reshape(self._num_joints, self._num_joints).copy()
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        layout = self._memory
+        memory = context.get_discrete_state(self._memory_index).get_value().copy()
         s = np.asarray(self._features_port.Eval(context), dtype=float)
         q_now = np.asarray(self._q_port.Eval(context), dtype=float)
-        discrete_state.set_value(self._q_hold_index, q_now)
-        discrete_state.set_value(self._have_hold_index, [1.0])
         if self._q_delay_periods == 0:
             q = q_now
-        elif context.get_discrete_state(self._have_hold_index).get_value()[0] > 0.5:
-            q = context.get_discrete_state(self._q_hold_index).get_value().copy()
+        elif memory[layout.have_hold] > 0.5:
+            q = memory[layout.q_hold].copy()
         else:  # first update with a delayed pairing: nothing to pair the features with yet
+            q = None
+        memory[layout.q_hold] = q_now
+        memory[layout.have_hold] = 1.0
+        if q is None:
+            discrete_state.set_value(self._memory_index, memory)
             return
-        J = self.jacobian(context)
-        P = self.covariance(context)
-        s_prev = context.get_discrete_state(self._s_prev_index).get_value()
-        q_prev = context.get_discrete_state(self._q_prev_index).get_value()
-        have_prev = context.get_discrete_state(self._have_prev_index).get_value()[0] > 0.5
 
+        n = self._num_joints
+        s_prev, q_prev = memory[layout.s_prev], memory[layout.q_prev]
         take_sample = True
-        if have_prev:
-            ds = s - s_prev
+        if memory[layout.have_prev] > 0.5:
             dq = q - q_prev
-            step = np.linalg.norm(dq)
-            take_sample = bool(np.isfinite(step) and step >= self._min_joint_step)
+            step = math.sqrt(dq @ dq)
+            take_sample = math.isfinite(step) and step >= self._min_joint_step
             if take_sample:
-                fitted = 0.0
-                if self._initial_fit_steps:
-                    fitted = context.get_discrete_state(self._fitted_index).get_value()[0]
+                ds = s - s_prev
+                J = self.jacobian(context)
+                fitted = memory[layout.fitted]
                 fitting = fitted < self._initial_fit_steps
                 if fitting or self._method == "rls":
-                    J, P = rls_update(
+                    J, P = rls_update_unchecked(
                         J,
-                        P,
+                        memory[layout.P].reshape(n, n),
                         ds,
                         dq,
                         1.0 if fitting else self._forgetting,
-                        min_step=self._min_joint_step,
-                        max_covariance=self._max_covariance,
+                        self._max_covariance,
+                        DEFAULT_MIN_COVARIANCE,
                     )
+                    memory[layout.P] = P.ravel()
                 else:
-                    J = broyden_update(J, ds, dq, self._broyden_step, min_step=self._min_joint_step)
+                    J = broyden_update_unchecked(J, ds, dq, self._broyden_step)
                 if fitting and np.isfinite(ds).any():
-                    discrete_state.set_value(self._fitted_index, [fitted + 1.0])
+                    memory[layout.fitted] = fitted + 1.0
+                discrete_state.set_value(self._J_index, J.ravel())
 
-        discrete_state.set_value(self._J_index, J.ravel())
-        discrete_state.set_value(self._P_index, P.ravel())
-        if not take_sample:  # keep the previous sample: measure slow motion over a longer baseline
-            s, q = s_prev, q_prev
-        discrete_state.set_value(self._s_prev_index, s)
-        discrete_state.set_value(self._q_prev_index, q)
-        discrete_state.set_value(self._have_prev_index, [1.0])
+        # Otherwise keep the previous sample: a slow motion is measured over a longer baseline.
+        if take_sample:
+            memory[layout.s_prev] = s
+            memory[layout.q_prev] = q
+            memory[layout.have_prev] = 1.0
+        discrete_state.set_value(self._memory_index, memory)
+
+
+class _MemoryLayout:
+    """Slices of the estimator's memory vector (module docstring) for 4M features, N joints."""
+
+    def __init__(self, num_features: int, num_joints: int) -> None:
+        sizes = {
+            "P": num_joints * num_joints,
+            "s_prev": num_features,
+            "q_prev": num_joints,
+            "q_hold": num_joints,
+        }
+        start = 0
+        for name, size in sizes.items():
+            setattr(self, name, slice(start, start + size))
+            start += size
+        self.have_prev, self.have_hold, self.fitted = start, start + 1, start + 2
+        self.size = start + 3

@@ -20,6 +20,7 @@ the goal, ``gain_at_goal`` at it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -31,7 +32,7 @@ from drake_ibvs.control.ibvs_law import (
     DEFAULT_GAIN,
     PUMA560_MAX_JOINT_VELOCITY,
     GainSchedule,
-    ibvs_joint_velocity,
+    ibvs_joint_velocity_unchecked,
     joint_velocity_limits,
 )
 from drake_ibvs.geometry.errors import DrakeIbvsError
@@ -179,24 +180,14 @@ class IbvsController(NoWitnessLeafSystem):
         t = context.get_time()
         if self._exploration is not None and self._exploration.is_exploring(t):
             return self._exploration.command(t)
-        s_star = np.asarray(self._reference_port.Eval(context), dtype=float)
-        if not np.all(np.isfinite(s_star)):
+        s_star = self._reference_port.Eval(context)
+        if not math.isfinite(s_star.sum()):  # the planner has not planned yet
             return np.zeros(self._num_joints)
-        s = np.asarray(self._features_port.Eval(context), dtype=float)
-        J = np.asarray(self._jacobian_port.Eval(context), dtype=float).reshape(
-            self._num_features, self._num_joints
-        )
-        rate = None
-        if self._feedforward:
-            rate = np.asarray(self._reference_rate_port.Eval(context), dtype=float)
-        return ibvs_joint_velocity(
-            J,
-            s,
-            s_star,
-            self._gain,
-            s_star_rate=rate,
-            max_joint_velocity=self._limits,
-            damping=self._damping,
+        s = self._features_port.Eval(context)
+        J = self._jacobian_port.Eval(context).reshape(self._num_features, self._num_joints)
+        rate = self._reference_rate_port.Eval(context) if self._feedforward else None
+        return ibvs_joint_velocity_unchecked(
+            J, s, s_star, self._gain, rate, self._limits, self._damping
         )
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
