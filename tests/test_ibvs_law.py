@@ -8,8 +8,10 @@ from drake_ibvs.control import (
     damped_least_squares,
     damped_pseudo_inverse,
     ibvs_joint_velocity,
+    joint_velocity_limits,
     scale_to_limits,
 )
+from drake_ibvs.control.ibvs_law import ibvs_joint_velocity_unchecked
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 M, N = 5, 6
@@ -123,6 +125,36 @@ def test_damped_least_squares_applies_the_damped_pseudo_inverse(J):
     assert x[5] == 0.0 and x[4] == pytest.approx(x[3])
     with pytest.raises(DrakeIbvsError, match="damping"):
         damped_least_squares(J, b, -1.0)
+
+
+def test_per_period_law_drops_unusable_rows(J):
+    """The controller's kernel (no argument checks) against eq. 12 written out: the damped
+    pseudo-inverse of the usable rows, NaN feed-forward entries as 0, uniform limit scaling."""
+    rng = np.random.default_rng(5)
+    s_star = rng.uniform(50.0, 250.0, size=4 * M)
+    s = s_star + rng.normal(scale=20.0, size=4 * M)
+    rate = rng.normal(scale=5.0, size=4 * M)
+    limits = joint_velocity_limits([0.01, 0.01, 0.01, 0.02, 0.02, 0.02], N)
+    s_hidden, rate_hidden, J_hidden = s.copy(), rate.copy(), J.copy()
+    s_hidden[4:6] = np.nan
+    rate_hidden[9] = np.nan
+    J_hidden[13, 2] = np.inf
+    rows = np.ones(4 * M, dtype=bool)
+    rows[[4, 5, 13]] = False
+    for J_in, s_in, rate_in, used in (
+        (J, s, rate, slice(None)),
+        (J_hidden, s_hidden, rate_hidden, rows),
+    ):
+        error = (s_in - s_star)[used]
+        for gain in (2.0, GainSchedule(3.75, 2.0, 10.0)):
+            lam = gain if isinstance(gain, float) else gain(np.sqrt(np.mean(error**2)))
+            desired = -lam * error + np.nan_to_num(rate_in[used], nan=0.0)
+            q_dot = damped_pseudo_inverse(J_in[used], 1.0) @ desired
+            expected = q_dot * min(1.0, np.min(limits / np.abs(q_dot)))
+            got = ibvs_joint_velocity_unchecked(J_in, s_in, s_star, gain, rate_in, limits, 1.0)
+            np.testing.assert_allclose(got, expected, rtol=1e-9)
+            assert np.all(np.abs(got) <= limits * (1 + 1e-12))
+            assert np.any(np.isclose(np.abs(got), limits, rtol=1e-12))  # a limit binds
 
 
 @pytest.mark.parametrize(

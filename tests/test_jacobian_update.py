@@ -136,6 +136,34 @@ def test_rls_covariance_is_capped_without_excitation():
     np.testing.assert_allclose(J[:, 2], J_true[:, 2], rtol=1e-9)
 
 
+def _clipped_by_eigendecomposition(P: np.ndarray, low: float, high: float) -> np.ndarray:
+    values, vectors = np.linalg.eigh(P)
+    return (vectors * np.clip(values, low, high)) @ vectors.T
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_rls_covariance_clip_matches_the_eigendecomposition(seed):
+    """Inside the bounds P is kept as it is; past either bound it is the clipped spectrum."""
+    rng = np.random.default_rng(seed)
+    J_true = true_jacobian(seed)
+    A = rng.normal(size=(N, N))
+    P = A @ A.T + 0.5 * np.eye(N)  # eigenvalues in ~[0.5, 30]
+    dq = rng.normal(scale=0.1, size=N)
+    ds = J_true @ dq
+    _, inside = rls_update(J_true, P, ds, dq, 0.9, max_covariance=1e3, min_covariance=1e-9)
+    P_dq = P @ dq
+    expected = (P - np.outer(P_dq, P_dq) / (0.9 + dq @ P_dq)) / 0.9
+    np.testing.assert_allclose(inside, 0.5 * (expected + expected.T), rtol=1e-12)
+    eig = np.linalg.eigvalsh(inside)
+    for low, high in ((eig[2], 1e3), (1e-9, eig[3]), (eig[1], eig[4])):
+        _, clipped = rls_update(J_true, P, ds, dq, 0.9, max_covariance=high, min_covariance=low)
+        np.testing.assert_allclose(
+            clipped, _clipped_by_eigendecomposition(inside, low, high), rtol=1e-10, atol=1e-12
+        )
+        assert np.linalg.eigvalsh(clipped).min() >= low * (1 - 1e-9)
+        assert np.linalg.eigvalsh(clipped).max() <= high * (1 + 1e-9)
+
+
 @pytest.mark.parametrize(
     "call",
     [
