@@ -39,6 +39,7 @@ features computed directly from the plant at the sample instant.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
@@ -162,7 +163,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._features_port = self.DeclareVectorInputPort("features", self._num_features)
         self._q_port = self.DeclareVectorInputPort("q", self._num_joints)
         self._J_index = self.DeclareDiscreteState(J0.ravel())
-        self._memory = _MemoryLayout(self._num_features, self._num_joints)
+        self._memory = _MemoryLayout.of(self._num_features, self._num_joints)
         memory = np.zeros(self._memory.size)
         memory[self._memory.P] = (initial_covariance * np.eye(self._num_joints)).ravel()
         self._memory_index = self.DeclareDiscreteState(memory)
@@ -258,19 +259,25 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         discrete_state.set_value(self._memory_index, memory)
 
 
+@dataclass(frozen=True)
 class _MemoryLayout:
-    """Slices of the estimator's memory vector (module docstring) for 4M features, N joints."""
+    """Where each part of the estimator's memory vector lies (module docstring)."""
 
-    def __init__(self, num_features: int, num_joints: int) -> None:
-        sizes = {
-            "P": num_joints * num_joints,
-            "s_prev": num_features,
-            "q_prev": num_joints,
-            "q_hold": num_joints,
-        }
-        start = 0
-        for name, size in sizes.items():
-            setattr(self, name, slice(start, start + size))
-            start += size
-        self.have_prev, self.have_hold, self.fitted = start, start + 1, start + 2
-        self.size = start + 3
+    P: slice
+    s_prev: slice
+    q_prev: slice
+    q_hold: slice
+    have_prev: int
+    have_hold: int
+    fitted: int
+    size: int
+
+    @classmethod
+    def of(cls, num_features: int, num_joints: int) -> _MemoryLayout:
+        """The layout for 4M = ``num_features`` features and N = ``num_joints`` joints."""
+        ends = np.cumsum([num_joints * num_joints, num_features, num_joints, num_joints])
+        P, s_prev, q_prev, q_hold = (
+            slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
+        )
+        flags = int(ends[-1])
+        return cls(P, s_prev, q_prev, q_hold, flags, flags + 1, flags + 2, flags + 3)
