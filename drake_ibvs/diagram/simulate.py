@@ -41,6 +41,7 @@ from drake_ibvs.diagram.builder import DiagramHandles, build_diagram
 from drake_ibvs.diagram.robot import LED_COLORS
 from drake_ibvs.diagram.scenario import Scenario, dump_scenario, load_scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.vision.pinhole import CameraRig
 
 __all__ = ["SUMMARY_KEYS", "SimulationLogs", "SimulationSummary", "simulate"]
 
@@ -131,6 +132,7 @@ class _Monitor:
         self._p_BL = np.array(
             [f.GetFixedPoseInBodyFrame().translation() for f in handles.robot.led_frames]
         )
+        self._rig = CameraRig(handles.cameras)
         self._tolerance = sc.simulation.convergence_tolerance_px
         self._speed = sc.simulation.convergence_joint_speed
         self._hold = sc.simulation.convergence_hold_time
@@ -140,13 +142,9 @@ class _Monitor:
 
     def leds_in_view(self) -> bool:
         """Whether every true LED projection is in both images now."""
-        X_WB = self._h.plant.EvalBodyPoseInWorld(self._plant_context, self._body)
-        p_W = self._p_BL @ X_WB.rotation().matrix().T + X_WB.translation()
-        for cam in self._h.cameras:
-            uv, _ = cam.project(p_W)
-            if not np.all(cam.in_image(uv)):
-                return False
-        return True
+        X_WB = self._h.plant.EvalBodyPoseInWorld(self._plant_context, self._body).GetAsMatrix4()
+        uv, _ = self._rig.project(self._p_BL @ X_WB[:3, :3].T + X_WB[:3, 3])
+        return bool(self._rig.in_image(uv).all())
 
     def check(self, t: float) -> bool:
         """Update the checks at time t; True when the run should stop."""
