@@ -11,8 +11,15 @@ import subprocess
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings
 
 XVFB_START_TIMEOUT_S = 20.0
+
+# The property tests draw the same examples on every run ("ci", the default), so that a run
+# of the suite is reproducible; ``pytest --hypothesis-profile=explore`` draws new ones.
+settings.register_profile("ci", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("ci")
 
 
 @pytest.fixture(scope="session")

@@ -26,9 +26,7 @@ METHODS = ("linear", "reprojection", "full", "bundle")
 PX_TOL = 1e-6
 RAD_TOL = 1e-6
 EIG_TOL = 1e-5  # eigenvalue 1 splits to 1 +/- 1e-7 even noise-free (DESIGN.md §6)
-SETTINGS = settings(
-    max_examples=12, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
-)
+SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SEEDS = st.integers(min_value=0, max_value=2**32 - 1)
 
 
@@ -219,7 +217,7 @@ def test_noise_free_screw_of_tiny_pitch_is_a_screw_not_a_pure_rotation(method: s
 
 
 @pytest.mark.parametrize("method", METHODS)
-@settings(max_examples=6, deadline=None, derandomize=True)
+@settings(max_examples=6, deadline=None)
 @given(seed=SEEDS, kind=st.sampled_from(["general", "defective", "pure_translation"]))
 def test_six_extra_poses_keep_it_exact(method: str, seed: int, kind: str) -> None:
     _require(method)
@@ -239,7 +237,7 @@ def test_paper_like_task_without_calibration_points(method: str) -> None:
 
 
 @pytest.mark.parametrize("method", METHODS)
-@settings(max_examples=6, deadline=None, derandomize=True)
+@settings(max_examples=6, deadline=None)
 @given(seed=SEEDS)
 def test_end_views_stay_near_the_measured_images_under_noise(method: str, seed: int) -> None:
     """With 1 px noise and rounding, view 0 stays within a few px of the measured image.
