@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_ibvs import __version__
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
 
@@ -84,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Image-based visual servoing under large pose discrepancy with an "
         "uncalibrated stereo rig (Park & Chung, IEEE T-RA 2003).",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True)
     _add_plan(subparsers)
     _add_simulate(subparsers)

@@ -106,3 +106,12 @@ def test_unreadable_and_malformed_files_exit_2(tmp_path, capsys) -> None:
     bad.write_text("{not json")
     assert main(["plan", str(bad)]) == 2
     assert "not valid JSON" in capsys.readouterr().err
+
+
+def test_version_is_the_installed_distribution_version(capsys) -> None:
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"drake-ibvs {version('drake-ibvs')}"
