@@ -281,3 +281,47 @@ def test_bad_parameters_raise(kwargs):
     args = {"num_points": M, **kwargs}
     with pytest.raises(DrakeIbvsError):
         BroydenJacobianEstimator(**args)
+
+
+@pytest.mark.parametrize("method", ["broyden", "rls"])
+def test_rising_reexploring_flag_fits_the_new_moves_alone(method):
+    """A re-exploration: the current sample starts the moves, and the next 2N updates are the
+    least-squares fit of those moves, whatever J was (here: a map that has changed)."""
+    J_true = true_jacobian(8)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    est = BroydenJacobianEstimator(
+        M,
+        method=method,
+        broyden_step=0.3,
+        initial_covariance=1e13,
+        period=PERIOD,
+        refit_steps=schedule.num_moves,
+    )
+    driver = LinearPlantDriver(est, J_true)
+    flag = est.GetInputPort("reexploring")
+    flag.FixValue(driver.context, [0.0])
+    q = driver.explore(Q_START, schedule)
+    before = driver.jacobian_output()
+    if method == "broyden":  # partial steps: short of the map
+        assert np.max(np.abs(before - J_true)) > 0.3 * np.abs(J_true).max()
+    driver.J_true = true_jacobian(9)  # the map has changed since (another pose)
+    driver.s0 = driver.s0 + (J_true - driver.J_true) @ q  # the same image at q
+    flag.FixValue(driver.context, [1.0])
+    q = driver.explore(q, schedule)  # the flag stays up while the moves run
+    scale = np.abs(driver.J_true).max()
+    np.testing.assert_allclose(driver.jacobian_output(), driver.J_true, atol=1e-9 * scale)
+    np.testing.assert_allclose(est.covariance(driver.context), np.eye(N) / 0.02, rtol=1e-6)
+    flag.FixValue(driver.context, [0.0])
+    driver.sample(q)  # no new fit while the flag stays down
+    np.testing.assert_allclose(driver.jacobian_output(), driver.J_true, atol=1e-9 * scale)
+
+
+def test_reexploring_is_ignored_without_refit_steps():
+    J_true = true_jacobian(8)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    est = BroydenJacobianEstimator(M, method="broyden", broyden_step=0.3, period=PERIOD)
+    driver = LinearPlantDriver(est, J_true)
+    est.GetInputPort("reexploring").FixValue(driver.context, [1.0])
+    driver.explore(Q_START, schedule)
+    partial = 1.0 - 0.7**2  # the 0.51 of the partial Broyden steps, no fit
+    np.testing.assert_allclose(driver.jacobian_output(), partial * J_true, rtol=1e-9)

@@ -316,3 +316,20 @@ def test_command_bad_controller_options_are_clear_errors(option, message, capsys
     assert simulate_command.run(_parse(["paper-case1", *option])) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("threshold, converges", [(0.0, False), (25.0, True)])
+def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
+    """random-110: the Broyden J loses the planned track and the features leave the image;
+    with re-exploration the controller runs the moves again (the planner holds s*(t), the
+    estimator refits J) and the run converges in view."""
+    task = load_task("random-110")
+    task = task.replace(
+        exploration=dataclasses.replace(task.exploration, reexplore_tracking_error_px=threshold)
+    )
+    summary = simulate(task, reference="planned", jacobian="broyden")
+    assert summary.fov_exit is not converges
+    assert summary.converged is converges
+    assert (summary.details["reexplorations"] > 0) is converges
+    if converges:
+        assert summary.final_image_error_px < 3.0

@@ -14,7 +14,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_ibvs.control import ExplorationSchedule
+from drake_ibvs.control import ExplorationSchedule, Reexploration
 from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
@@ -230,3 +230,68 @@ def test_exploration_command_is_output_without_reading_inputs():
 def test_bad_parameters_raise(kwargs):
     with pytest.raises(DrakeIbvsError):
         IbvsController(M, **kwargs)
+
+
+def test_tracking_loss_runs_the_exploration_again_with_its_flag():
+    """A tracking error above the threshold restarts the out-and-back moves from where the arm
+    is, raises ``reexploring`` while they run, and at most ``max_count`` times, apart."""
+    schedule = ExplorationSchedule(0.1, T, N)
+    policy = Reexploration(tracking_error_px=25.0, max_count=2, min_interval_s=1.0)
+    controller = IbvsController(
+        M, max_joint_velocity=None, exploration=schedule, reexploration=policy
+    )
+    J = true_jacobian(3)
+    s_star = S0.copy()
+    ctx = controller.CreateDefaultContext()
+    controller.GetInputPort("jacobian").FixValue(ctx, J.ravel())
+    controller.GetInputPort("reference").FixValue(ctx, s_star)
+    controller.GetInputPort("reference_rate").FixValue(ctx, np.zeros(4 * M))
+    features_port = controller.GetInputPort("features")
+
+    def step(t: float, error_px: float) -> tuple[np.ndarray, float]:
+        ctx.SetTime(t)
+        features_port.FixValue(ctx, s_star + error_px)  # RMS error = error_px
+        ctx.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(ctx))
+        command = controller.GetOutputPort("joint_velocity_command").Eval(ctx)
+        return np.asarray(command), controller.GetOutputPort("reexploring").Eval(ctx)[0]
+
+    t = schedule.duration + T
+    command, flag = step(t, 24.0)  # below the threshold: the law
+    assert flag == 0.0 and controller.reexploration_count(ctx) == 0
+    np.testing.assert_allclose(
+        command,
+        one_update(
+            IbvsController(M, max_joint_velocity=None, exploration=schedule),
+            t,
+            features=s_star + 24.0,
+            reference=s_star,
+            reference_rate=np.zeros(4 * M),
+            jacobian=J.ravel(),
+        ),
+        rtol=1e-12,
+    )
+    start = t + T
+    for k in range(schedule.num_moves):  # above it: the schedule's moves, whatever the error
+        command, flag = step(start + k * T, 26.0 if k == 0 else 0.0)
+        np.testing.assert_array_equal(command, schedule.command(k * T))
+        assert flag == 1.0
+    assert controller.reexploration_count(ctx) == 1
+    end = start + schedule.duration
+    _, flag = step(end, 26.0)  # within min_interval_s of the last one: servo
+    assert flag == 0.0 and controller.reexploration_count(ctx) == 1
+    command, flag = step(end + policy.min_interval_s, 26.0)  # the second and last
+    np.testing.assert_array_equal(command, schedule.command(0.0))
+    assert flag == 1.0 and controller.reexploration_count(ctx) == 2
+    later = end + policy.min_interval_s + schedule.duration + policy.min_interval_s
+    _, flag = step(later, 26.0)
+    assert flag == 0.0 and controller.reexploration_count(ctx) == 2
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{"tracking_error_px": 0.0}, {"max_count": 0}, {"min_interval_s": -1.0}]
+)
+def test_bad_reexploration_raises(kwargs):
+    with pytest.raises(DrakeIbvsError, match="Reexploration"):
+        Reexploration(**kwargs)
+    with pytest.raises(DrakeIbvsError, match="exploration schedule"):
+        IbvsController(M, reexploration=Reexploration())

@@ -283,3 +283,30 @@ def test_most_distinct_views_are_chosen_farthest_first() -> None:
     assert _most_distinct(initial, views, None) == [0, 1, 2, 3, 4]
     with pytest.raises(DrakeIbvsError, match="max_extra_poses"):
         ImageTrajectoryPlanner(M, np.zeros(4 * M), None, plan_time=1.0, max_extra_poses=0)
+
+
+def test_hold_stands_the_reference_still_and_resumes_where_it_stood(task) -> None:
+    planner = make_planner(task)
+    simulator, context, _ = start(planner, task.initial.reshape(-1))
+    hold = planner.GetInputPort("hold")
+    hold.FixValue(context, [0.0])
+    simulator.AdvanceTo(PLAN_TIME + 1.0 + EPS)  # planned at PLAN_TIME, 1 s along
+    trajectory = planner.get_trajectory(context)
+    held_at = context.get_time() - PLAN_TIME
+    hold.FixValue(context, [1.0])
+    simulator.AdvanceTo(context.get_time() + 2 * PERIOD)  # sampled: held from the next update
+    t_hold = planner.get_trajectory_time(context)
+    assert t_hold == pytest.approx(trajectory.t0 + held_at + PERIOD)
+    for t in (context.get_time(), context.get_time() + 0.05):
+        reference, rate = outputs(planner, context, t)
+        np.testing.assert_array_equal(reference, trajectory.value(t_hold))
+        np.testing.assert_array_equal(rate, np.zeros(4 * M))
+    simulator.AdvanceTo(context.get_time() + 1.0)  # still held
+    assert planner.get_trajectory_time(context) == t_hold
+    hold.FixValue(context, [0.0])
+    simulator.AdvanceTo(context.get_time() + PERIOD)  # released at this update
+    released = context.get_time()
+    for dt in (0.0, 0.37):  # resumes from t_hold: late by the time held
+        reference, rate = outputs(planner, context, released + dt)
+        np.testing.assert_allclose(reference, trajectory.value(t_hold + dt), atol=1e-12)
+        np.testing.assert_allclose(rate, trajectory.rate(t_hold + dt), atol=1e-12)

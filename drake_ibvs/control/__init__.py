@@ -1,7 +1,11 @@
 """Control: on-line image-Jacobian estimation, the IBVS law (Park & Chung eqs. 10-12) and
 the exploratory start-up motions. Pure numpy; no Drake."""
 
-from drake_ibvs.control.exploration import DEFAULT_EXPLORATION_AMPLITUDE, ExplorationSchedule
+from drake_ibvs.control.exploration import (
+    DEFAULT_EXPLORATION_AMPLITUDE,
+    ExplorationSchedule,
+    Reexploration,
+)
 from drake_ibvs.control.ibvs_law import (
     DEFAULT_DAMPING,
     DEFAULT_GAIN,
@@ -33,6 +37,7 @@ __all__ = [
     "DEFAULT_MIN_JOINT_STEP",
     "PUMA560_MAX_JOINT_VELOCITY",
     "ExplorationSchedule",
+    "Reexploration",
     "broyden_update",
     "damped_least_squares",
     "damped_pseudo_inverse",

@@ -21,11 +21,13 @@ radian, stays ~5 %, and the gripper stays in view.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from drake_ibvs.geometry.errors import DrakeIbvsError
 
-__all__ = ["DEFAULT_EXPLORATION_AMPLITUDE", "ExplorationSchedule"]
+__all__ = ["DEFAULT_EXPLORATION_AMPLITUDE", "ExplorationSchedule", "Reexploration"]
 
 #: a (rad), see the module docstring.
 DEFAULT_EXPLORATION_AMPLITUDE = 0.1
@@ -125,3 +127,41 @@ class ExplorationSchedule:
             f"ExplorationSchedule(amplitude_rad={self._amplitude}, period={self._period}, "
             f"num_joints={self._num_joints})"
         )
+
+
+@dataclass(frozen=True)
+class Reexploration:
+    """When to run the exploration again during the servo: the estimated J has gone wrong.
+
+    With an estimated Jacobian the features can drift away from the planned s*(t): the servo
+    then commands motions whose image motion J_true q_dot differs from the intended one, and
+    the secant updates along that path do not repair the other directions. When the RMS of
+    s - s*(t) exceeds ``tracking_error_px`` the controller runs the exploration schedule again
+    from where the arm stands, the planner holds s*(t) meanwhile, and the estimator fits J to
+    the new moves (benchmarks/README.md, "tasks.py": with the exact J the same plans are
+    tracked within 6-7 px).
+
+    Attributes:
+        tracking_error_px: RMS of s - s*(t) (pixels) that starts a re-exploration (> 0).
+        max_count: at most this many per task (>= 1).
+        min_interval_s: the servo runs at least this long between two (s, >= 0).
+    """
+
+    tracking_error_px: float = 25.0
+    max_count: int = 2
+    min_interval_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.tracking_error_px) and self.tracking_error_px > 0.0):
+            raise DrakeIbvsError(
+                f"Reexploration.tracking_error_px must be > 0 (pixels), got "
+                f"{self.tracking_error_px}."
+            )
+        if int(self.max_count) != self.max_count or self.max_count < 1:
+            raise DrakeIbvsError(
+                f"Reexploration.max_count must be a positive integer, got {self.max_count}."
+            )
+        if not (np.isfinite(self.min_interval_s) and self.min_interval_s >= 0.0):
+            raise DrakeIbvsError(
+                f"Reexploration.min_interval_s must be >= 0 (s), got {self.min_interval_s}."
+            )

@@ -10,6 +10,7 @@
       s --> ImageTrajectoryPlanner (plans once, from pixels) --> s*(t), ds*/dt     |
       s, q --> BroydenJacobianEstimator (or TrueImageJacobian(q), ground truth) --> J
       s, s*, ds*/dt, J --> IbvsController (exploration first) --> q_dot command
+      IbvsController --reexploring--> planner (holds s*), estimator (refits J)
       q_dot --> joint servo: q_d = initial_q + sum(h q_dot); [q_d, q_dot] desired state
             --> PD + inverse dynamics --> plant actuation
 
@@ -84,7 +85,7 @@ from pydrake.systems.primitives import (
 )
 from pydrake.systems.sensors import RgbdSensor
 
-from drake_ibvs.control.exploration import ExplorationSchedule
+from drake_ibvs.control.exploration import ExplorationSchedule, Reexploration
 from drake_ibvs.diagram.robot import DEFAULT_CAMERAS, LED_COLORS, RobotModel, add_robot
 from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS, Scenario
 from drake_ibvs.geometry.errors import DrakeIbvsError
@@ -536,12 +537,23 @@ def build_diagram(
                 broyden_step=est.broyden_step,
                 initial_fit_steps=schedule.num_moves if est.initial_fit else 0,
                 q_delay_periods=1,  # the feature systems output the previous period's sample
+                refit_steps=schedule.num_moves,
             ),
         )
         builder.Connect(s_port, jacobian_system.GetInputPort("features"))
         builder.Connect(q_port, jacobian_system.GetInputPort("q"))
 
-    # The visual controller.
+    # The visual controller; it explores again when an estimated J loses the planned track.
+    ex = scenario.exploration
+    reexploration = None
+    if (
+        ex.reexplore_tracking_error_px > 0
+        and planner_cfg.reference == "planned"
+        and scenario.jacobian not in TRUE_JACOBIANS
+    ):
+        reexploration = Reexploration(
+            ex.reexplore_tracking_error_px, ex.max_reexplorations, ex.reexplore_interval_s
+        )
     ctrl = scenario.controller
     controller = builder.AddNamedSystem(
         "controller",
@@ -556,8 +568,13 @@ def build_diagram(
             num_joints=n,
             gain_at_goal=ctrl.gain_at_goal or None,
             gain_error_scale_px=ctrl.gain_error_scale_px,
+            reexploration=reexploration,
         ),
     )
+    if reexploration is not None:
+        reexploring = controller.GetOutputPort("reexploring")
+        builder.Connect(reexploring, planner.GetInputPort("hold"))
+        builder.Connect(reexploring, jacobian_system.GetInputPort("reexploring"))
     builder.Connect(s_port, controller.GetInputPort("features"))
     builder.Connect(planner.GetOutputPort("reference"), controller.GetInputPort("reference"))
     builder.Connect(

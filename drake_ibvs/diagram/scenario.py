@@ -163,9 +163,17 @@ class ExplorationConfig:
     Attributes:
         amplitude_rad: a, the displacement of each move (rad); each move lasts one camera
             period, so the command is a / camera_period.
+        reexplore_tracking_error_px: with the planned reference and an estimated J, run the
+            moves again when the RMS of s - s*(t) exceeds this (pixels); 0 = never
+            (``drake_ibvs.control.Reexploration``).
+        max_reexplorations: at most this many per run.
+        reexplore_interval_s: the servo runs at least this long between two (s).
     """
 
     amplitude_rad: float = 0.1
+    reexplore_tracking_error_px: float = 25.0
+    max_reexplorations: int = 2
+    reexplore_interval_s: float = 2.0
 
 
 @dataclass
@@ -319,6 +327,23 @@ class Scenario:
         for key, value in positive:
             if not (np.isfinite(value) and value > 0):
                 raise DrakeIbvsError(f"scenario {self.name!r}: {key} must be > 0, got {value}.")
+        ex = self.exploration
+        threshold = ex.reexplore_tracking_error_px
+        if not (np.isfinite(threshold) and threshold >= 0):
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: exploration.reexplore_tracking_error_px must be >= 0 "
+                f"(pixels; 0 = never), got {ex.reexplore_tracking_error_px}."
+            )
+        if ex.max_reexplorations < 1:
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: exploration.max_reexplorations must be >= 1, got "
+                f"{ex.max_reexplorations}."
+            )
+        if not (np.isfinite(ex.reexplore_interval_s) and ex.reexplore_interval_s >= 0):
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: exploration.reexplore_interval_s must be >= 0 (s), got "
+                f"{ex.reexplore_interval_s}."
+            )
         limits = np.asarray(self.controller.max_joint_velocity, dtype=float)
         if limits.size not in (0, 1, 6) or not np.all(np.isfinite(limits) & (limits > 0)):
             raise DrakeIbvsError(

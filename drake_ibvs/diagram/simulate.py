@@ -158,8 +158,9 @@ class _Monitor:
         if t0 is None:
             return False
         trajectory = h.planner.get_trajectory(self._planner_context)
-        if trajectory is not None and t < trajectory.t_end - 1e-9:
-            return False  # the reference is not at the goal yet
+        if trajectory is not None:
+            if h.planner.get_trajectory_time(self._planner_context) < trajectory.t_end - 1e-9:
+                return False  # the reference is not at the goal yet
         s = self._features_port.Eval(self._features_context)
         error = metrics.image_error_rms(s, h.goal_features) if np.all(np.isfinite(s)) else np.inf
         q = h.plant.GetPositions(self._plant_context, h.robot.arm).copy()
@@ -361,6 +362,9 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
         "fov_exit_time_s": monitor.fov_exit_time,
         "servo_start_s": handles.planner.get_plan_start_time(planner_context),
         "exploration_views": int(len(handles.planner.get_exploration_views(planner_context))),
+        "reexplorations": handles.controller.reexploration_count(
+            handles.controller.GetMyContextFromRoot(context)
+        ),
     }
     # The tool pose reached (ground truth, for analysis): the PUMA has several joint vectors
     # for one gripper pose, so final_joint_error_rad alone can miss a reached goal.

@@ -8,15 +8,17 @@ Ports (M feature points, N joints):
 * input ``features`` (4M): s = [u_L1, v_L1, ..., u_LM, v_LM, u_R1, ..., v_RM] (pixels), NaN for
   invisible points;
 * input ``q`` (N): measured joint positions (rad);
+* input ``reexploring`` (1, optional): the controller's flag; when it rises the estimator fits
+  J afresh to the next ``refit_steps`` updates (below);
 * output ``jacobian`` (4M * N): the estimate J, row-major (``J.reshape(4 * M, N)``).
 
 Discrete state, two groups: ``J`` (4M N, the output) and the estimator's memory, one vector
-laid out as P (N N), s_prev (4M), q_prev (N), q_hold (N), then the flags have_prev, have_hold
-and fitted (the updates made by the initial fit) — one vector, because each group costs a
-read and a write per update. Every ``period`` s: with ds = s - s_prev and
-dq = q - q_prev, update J (and P); then (s, q) become the previous sample. If
-|dq| < ``min_joint_step`` the update is skipped and the previous sample is *kept*, so that a
-slow motion is still measured over a longer baseline.
+laid out as P (N N), s_prev (4M), q_prev (N), q_hold (N), then the flags have_prev, have_hold,
+fitted (the updates made by the running fit), fit_steps (its length) and reexploring (the
+input's last value) — one vector, because each group costs a read and a write per update.
+Every ``period`` s: with ds = s - s_prev and dq = q - q_prev, update J (and P); then (s, q)
+become the previous sample. If |dq| < ``min_joint_step`` the update is skipped and the
+previous sample is *kept*, so that a slow motion is still measured over a longer baseline.
 
 Initial fit. The first ``initial_fit_steps`` updates (normally the 2N exploratory moves,
 ``ExplorationSchedule.num_moves``) are recursive least squares without forgetting, whatever
@@ -26,6 +28,11 @@ method's own update takes over afterwards. Without it a partial Broyden step (al
 noise-averaging setting) leaves the first J short by (1 - alpha)^2 of the finite differences
 (0.49 at alpha = 0.3). The paper scenarios keep that: at their +-3 px it converged in view more
 often (their YAML, benchmarks/README.md "tasks.py").
+
+Refit. A re-exploration (the ``reexploring`` input rising,
+:class:`~drake_ibvs.control.exploration.Reexploration`) starts such a fit again: P = p I, the
+current sample becomes the first of the new moves, and the next ``refit_steps`` updates fit J
+to them alone.
 
 Sampling assumption: the features and the joint reading paired in an update must describe
 the same instant, otherwise ds and dq belong to different motions (fatal during the single-joint
@@ -81,6 +88,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             docstring); 0 = the method's update from the start.
         q_delay_periods: 0 or 1, the latency (in periods) of ``features`` relative to ``q``
             (module docstring); 1 for the project's sampled feature sources.
+        refit_steps: K >= 0, the length of the fit a re-exploration starts (normally
+            ``ExplorationSchedule.num_moves``); 0 = ``reexploring`` is ignored.
     """
 
     def __init__(
@@ -97,6 +106,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         broyden_step: float = 1.0,
         initial_fit_steps: int = 0,
         q_delay_periods: int = 0,
+        refit_steps: int = 0,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -128,6 +138,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             raise DrakeIbvsError(
                 f"initial_fit_steps must be a non-negative integer, got {initial_fit_steps}."
             )
+        if int(refit_steps) != refit_steps or refit_steps < 0:
+            raise DrakeIbvsError(f"refit_steps must be a non-negative integer, got {refit_steps}.")
         if q_delay_periods not in (0, 1):
             raise DrakeIbvsError(
                 f"q_delay_periods must be 0 (features sampled with q) or 1 (features one "
@@ -145,6 +157,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._broyden_step = float(broyden_step)
         self._initial_fit_steps = int(initial_fit_steps)
         self._q_delay_periods = int(q_delay_periods)
+        self._refit_steps = int(refit_steps)
+        self._initial_covariance = float(initial_covariance)
         shape = (self._num_features, self._num_joints)
 
         if initial_jacobian is None:
@@ -162,10 +176,12 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
 
         self._features_port = self.DeclareVectorInputPort("features", self._num_features)
         self._q_port = self.DeclareVectorInputPort("q", self._num_joints)
+        self._reexploring_port = self.DeclareVectorInputPort("reexploring", 1)
         self._J_index = self.DeclareDiscreteState(J0.ravel())
         self._memory = _MemoryLayout.of(self._num_features, self._num_joints)
         memory = np.zeros(self._memory.size)
         memory[self._memory.P] = (initial_covariance * np.eye(self._num_joints)).ravel()
+        memory[self._memory.fit_steps] = self._initial_fit_steps
         self._memory_index = self.DeclareDiscreteState(memory)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._jacobian_port = self.DeclareStateOutputPort("jacobian", self._J_index)
@@ -218,6 +234,15 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             q = None
         memory[layout.q_hold] = q_now
         memory[layout.have_hold] = 1.0
+        if self._refit_steps and self._reexploring_port.HasValue(context):
+            reexploring = self._reexploring_port.Eval(context)[0]
+            if reexploring > 0.5 and memory[layout.reexploring] < 0.5:
+                # A fresh fit: this sample starts the new moves (module docstring).
+                memory[layout.P] = (self._initial_covariance * np.eye(self._num_joints)).ravel()
+                memory[layout.fitted] = 0.0
+                memory[layout.fit_steps] = self._refit_steps
+                memory[layout.have_prev] = 0.0
+            memory[layout.reexploring] = reexploring
         if q is None:
             discrete_state.set_value(self._memory_index, memory)
             return
@@ -233,7 +258,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
                 ds = s - s_prev
                 J = self.jacobian(context)
                 fitted = memory[layout.fitted]
-                fitting = fitted < self._initial_fit_steps
+                fitting = fitted < memory[layout.fit_steps]
                 if fitting or self._method == "rls":
                     J, P = rls_update_unchecked(
                         J,
@@ -270,6 +295,8 @@ class _MemoryLayout:
     have_prev: int
     have_hold: int
     fitted: int
+    fit_steps: int
+    reexploring: int
     size: int
 
     @classmethod
@@ -280,4 +307,4 @@ class _MemoryLayout:
             slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
         )
         flags = int(ends[-1])
-        return cls(P, s_prev, q_prev, q_hold, flags, flags + 1, flags + 2, flags + 3)
+        return cls(P, s_prev, q_prev, q_hold, *range(flags, flags + 5), flags + 5)

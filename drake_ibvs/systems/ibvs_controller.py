@@ -8,7 +8,9 @@ Ports (M feature points, N joints):
 * input ``reference`` (4M): s*(t) from the planner (pixels); NaN = planner not ready;
 * input ``reference_rate`` (4M): ds*/dt (pixels/s), read only when ``feedforward``;
 * input ``jacobian`` (4M * N): the estimated J, row-major;
-* output ``joint_velocity_command`` (N, rad/s), a zero-order hold of the discrete state.
+* output ``joint_velocity_command`` (N, rad/s), a zero-order hold of the discrete state;
+* output ``reexploring`` (1): 1.0 while a re-exploration runs, else 0.0 (for the planner's
+  ``hold`` and the estimator's ``reexploring`` inputs).
 
 Every ``period`` s the held command is recomputed: while the exploration schedule is active
 it is the schedule's command (the inputs are not read); afterwards it is eq. 12,
@@ -16,6 +18,13 @@ q_dot = J^+ (-gain (s - s*) + ds*/dt), scaled uniformly to the joint velocity li
 reference contains NaN. With ``gain_at_goal`` the gain follows a
 :class:`~drake_ibvs.control.ibvs_law.GainSchedule` of the RMS image error: ``gain`` far from
 the goal, ``gain_at_goal`` at it.
+
+Re-exploration (optional, a :class:`~drake_ibvs.control.exploration.Reexploration`): when,
+after the start-up exploration, the RMS of s - s* over the coordinates seen exceeds its
+``tracking_error_px``, the controller runs the exploration schedule again from the current
+pose (the same moves, out and back) and raises ``reexploring`` for its duration; at most
+``max_count`` times, ``min_interval_s`` of servo apart. The features lag the joints by a
+period, so the planner and the estimator see the flag one period after the first move.
 """
 
 from __future__ import annotations
@@ -26,7 +35,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 
-from drake_ibvs.control.exploration import ExplorationSchedule
+from drake_ibvs.control.exploration import ExplorationSchedule, Reexploration
 from drake_ibvs.control.ibvs_law import (
     DEFAULT_DAMPING,
     DEFAULT_GAIN,
@@ -62,6 +71,7 @@ class IbvsController(NoWitnessLeafSystem):
         exploration: start-up schedule (active on [0, duration)), or None.
         damping: mu >= 0 of the damped least-squares pseudo-inverse (pixels/rad).
         num_joints: N >= 1.
+        reexploration: when to run ``exploration`` again (module docstring), or None.
     """
 
     def __init__(
@@ -78,6 +88,7 @@ class IbvsController(NoWitnessLeafSystem):
         num_joints: int = 6,
         gain_at_goal: float | None = None,
         gain_error_scale_px: float = 10.0,
+        reexploration: Reexploration | None = None,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -118,6 +129,9 @@ class IbvsController(NoWitnessLeafSystem):
         self._exploration = exploration
         if exploration is not None:
             self._check_exploration(exploration)
+        if reexploration is not None and exploration is None:
+            raise DrakeIbvsError("reexploration needs an exploration schedule to run again.")
+        self._reexploration = reexploration
 
         n = self._num_features
         self._features_port = self.DeclareVectorInputPort("features", n)
@@ -125,10 +139,14 @@ class IbvsController(NoWitnessLeafSystem):
         self._reference_rate_port = self.DeclareVectorInputPort("reference_rate", n)
         self._jacobian_port = self.DeclareVectorInputPort("jacobian", n * self._num_joints)
         self._command_index = self.DeclareDiscreteState(self._num_joints)
+        # [start time of the running re-exploration (NaN: none yet), how many so far]
+        self._reexploration_index = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
+        self._reexploring_index = self.DeclareDiscreteState(1)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._command_port = self.DeclareStateOutputPort(
             "joint_velocity_command", self._command_index
         )
+        self.DeclareStateOutputPort("reexploring", self._reexploring_index)
 
     def _check_exploration(self, exploration: ExplorationSchedule) -> None:
         if exploration.num_joints != self._num_joints:
@@ -167,6 +185,15 @@ class IbvsController(NoWitnessLeafSystem):
         return self._exploration
 
     @property
+    def reexploration(self) -> Reexploration | None:
+        """When the exploration runs again, or None."""
+        return self._reexploration
+
+    def reexploration_count(self, context: Context) -> int:
+        """How many re-explorations have started in ``context``."""
+        return int(context.get_discrete_state(self._reexploration_index).GetAtIndex(1))
+
+    @property
     def max_joint_velocity(self) -> np.ndarray | None:
         """(N,) joint velocity limits (rad/s), or None."""
         return None if self._limits is None else self._limits.copy()
@@ -180,6 +207,9 @@ class IbvsController(NoWitnessLeafSystem):
         t = context.get_time()
         if self._exploration is not None and self._exploration.is_exploring(t):
             return self._exploration.command(t)
+        since = self._reexploring_since(context, t)
+        if since is not None:
+            return self._exploration.command(since)
         s_star = self._reference_port.Eval(context)
         if not math.isfinite(s_star.sum()):  # the planner has not planned yet
             return np.zeros(self._num_joints)
@@ -190,5 +220,38 @@ class IbvsController(NoWitnessLeafSystem):
             J, s, s_star, self._gain, rate, self._limits, self._damping
         )
 
+    def _reexploring_since(self, context: Context, t: float) -> float | None:
+        """Time since the start of the running re-exploration (s), or None."""
+        if self._reexploration is None:
+            return None
+        start = context.get_discrete_state(self._reexploration_index).GetAtIndex(0)
+        since = t - start  # NaN before the first one
+        if since < self._exploration.duration - _RELATIVE_TOLERANCE * self._period:
+            return since
+        return None
+
+    def _should_reexplore(self, context: Context, t: float) -> bool:
+        """Whether the tracking error starts a re-exploration at t (module docstring)."""
+        policy = self._reexploration
+        if policy is None or self._exploration.is_exploring(t):
+            return False
+        start, count = context.get_discrete_state(self._reexploration_index).get_value()
+        if count >= policy.max_count:
+            return False
+        if count and t < start + self._exploration.duration + policy.min_interval_s - 1e-9:
+            return False
+        error = self._features_port.Eval(context) - self._reference_port.Eval(context)
+        seen = error[np.isfinite(error)]
+        return bool(seen.size) and math.sqrt(seen @ seen / seen.size) > policy.tracking_error_px
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
+        t = context.get_time()
+        if self._should_reexplore(context, t):
+            count = context.get_discrete_state(self._reexploration_index).GetAtIndex(1)
+            discrete_state.set_value(self._reexploration_index, [t, count + 1.0])
+            discrete_state.set_value(self._reexploring_index, [1.0])
+            discrete_state.set_value(self._command_index, self._exploration.command(0.0))
+            return
+        reexploring = self._reexploring_since(context, t) is not None
+        discrete_state.set_value(self._reexploring_index, [1.0 if reexploring else 0.0])
         discrete_state.set_value(self._command_index, self.compute_command(context))

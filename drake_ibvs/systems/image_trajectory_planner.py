@@ -7,6 +7,9 @@ Ports (M feature points):
 
 * input ``features`` (4M): s = [u_L1, v_L1, ..., u_LM, v_LM, u_R1, ..., v_RM] (pixels), NaN for
   invisible points;
+* input ``hold`` (1, optional): while 1.0 (sampled each period) s*(t) stands still and
+  ds*/dt is 0; afterwards the reference goes on from where it stood, later by the time held
+  (the controller's ``reexploring``);
 * output ``reference`` (4M): s*(t) (pixels); NaN until the plan exists ("not ready");
 * output ``reference_rate`` (4M): ds*/dt (pixels/s); NaN until the plan exists.
 
@@ -99,6 +102,9 @@ class PlannerMemory:
         plan_time: the time the plan was made (t0), or None.
         plan: the planner's result, or None ("direct" mode, or not yet planned).
         trajectory: the time-parameterised reference, or None.
+        held_for: time the reference has stood still so far (s); s*(t) = trajectory(t -
+            held_for).
+        held_at: the trajectory time at which it stands now (s), or None (not held).
     """
 
     initial: np.ndarray | None = None
@@ -107,6 +113,12 @@ class PlannerMemory:
     plan_time: float | None = None
     plan: PlanResult | None = None
     trajectory: ImageTrajectory | None = None
+    held_for: float = 0.0
+    held_at: float | None = None
+
+    def trajectory_time(self, t: float) -> float:
+        """The time along the trajectory at simulation time t (s)."""
+        return self.held_at if self.held_at is not None else t - self.held_for
 
     def __deepcopy__(self, memo: dict) -> PlannerMemory:
         # Immutable (every update stores a new one), so Drake's state clones need no copy:
@@ -229,6 +241,7 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         self._memo: dict[str, tuple[ImageTrajectory, float, np.ndarray]] = {}
 
         self._features_port = self.DeclareVectorInputPort("features", self._num_features)
+        self._hold_port = self.DeclareVectorInputPort("hold", 1)
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(PlannerMemory()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
         prerequisites = {self.time_ticket(), self.abstract_state_ticket(self._memory_index)}
@@ -285,6 +298,12 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
     def get_trajectory(self, context: Context) -> ImageTrajectory | None:
         """The time-parameterised reference once planned, else None."""
         return self.get_memory(context).trajectory
+
+    def get_trajectory_time(self, context: Context) -> float | None:
+        """How far along the trajectory s*(t) is at ``context``'s time (s, from t0 on: the time
+        held by ``hold`` does not count), or None before the plan."""
+        memory = self.get_memory(context)
+        return None if memory.trajectory is None else memory.trajectory_time(context.get_time())
 
     def get_duration(self, context: Context) -> float | None:
         """T (s) of the planned trajectory, or None."""
@@ -343,9 +362,19 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
     def _update(self, context: Context, state: State) -> EventStatus:
         memory = self.get_memory(context)
         if memory.started:
-            # Nothing to do after the plan; DidNothing keeps the state (and the cached outputs)
-            # instead of re-storing it, which would force s*(t) to be recomputed per reader.
-            return EventStatus.DidNothing()
+            held = memory.held_at is not None
+            hold = self._hold_port.HasValue(context) and self._hold_port.Eval(context)[0] > 0.5
+            if memory.trajectory is None or hold == held:
+                # DidNothing keeps the state (and the cached outputs) instead of re-storing
+                # it, which would force s*(t) to be recomputed per reader.
+                return EventStatus.DidNothing()
+            t = context.get_time()
+            if hold:
+                memory = replace(memory, held_at=memory.trajectory_time(t))
+            else:
+                memory = replace(memory, held_for=t - memory.held_at, held_at=None)
+            state.get_mutable_abstract_state(self._memory_index).set_value(memory)
+            return EventStatus.Succeeded()
         t = context.get_time()
         tolerance = _TIME_TOLERANCE * self._period
         planning = t >= self._plan_time - tolerance
@@ -419,9 +448,8 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
     def _calc_reference(self, context: Context, output: BasicVector) -> None:
         memory = self.get_memory(context)
         if memory.trajectory is not None:
-            output.SetFromVector(
-                self._trajectory_at("value", memory.trajectory, context.get_time())
-            )
+            t = memory.trajectory_time(context.get_time())
+            output.SetFromVector(self._trajectory_at("value", memory.trajectory, t))
         elif self._reference == "direct" and memory.started:
             output.SetFromVector(self._goal)
         else:
@@ -429,8 +457,11 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
 
     def _calc_reference_rate(self, context: Context, output: BasicVector) -> None:
         memory = self.get_memory(context)
-        if memory.trajectory is not None:
-            output.SetFromVector(self._trajectory_at("rate", memory.trajectory, context.get_time()))
+        if memory.trajectory is not None and memory.held_at is not None:
+            output.SetFromVector(np.zeros(self._num_features))
+        elif memory.trajectory is not None:
+            t = memory.trajectory_time(context.get_time())
+            output.SetFromVector(self._trajectory_at("rate", memory.trajectory, t))
         elif self._reference == "direct" and memory.started:
             output.SetFromVector(np.zeros(self._num_features))
         else:

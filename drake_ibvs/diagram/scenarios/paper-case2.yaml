@@ -58,6 +58,13 @@ controller:
   damping: 1.0
 exploration:
   amplitude_rad: 0.1
+  # Not in the paper: when the features fall 25 px RMS behind s*(t) (an estimated J gone
+  # wrong), run the moves again and refit J, at most twice, 2 s of servo apart. On random
+  # tasks (built on paper-case1) it took the runs that converged in view from 459 to 471 of
+  # 500 and those that left the image from 27 to 15 (benchmarks/README.md, "tasks.py").
+  reexplore_tracking_error_px: 25.0
+  max_reexplorations: 2
+  reexplore_interval_s: 2.0
 estimator:
   forgetting: 0.95
   initial_covariance: 1.0e+6
