@@ -333,3 +333,9 @@ def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
     assert (summary.details["reexplorations"] > 0) is converges
     if converges:
         assert summary.final_image_error_px < 3.0
+
+
+def test_command_says_when_the_run_reexplored(capsys):
+    assert simulate_command.run(_parse(["random-110", "--jacobian", "broyden"])) == 0
+    err = capsys.readouterr().err
+    assert "converged after 1 re-exploration(s)" in err

@@ -171,6 +171,8 @@ def _run(args: argparse.Namespace) -> int:
         status = "not converged"
     if summary.fov_exit and d.get("stop_reason") != "fov_exit":
         status += " (a feature left the image)"
+    if d.get("reexplorations"):
+        status += f" after {d['reexplorations']} re-exploration(s)"
     print(
         f"{d.get('scenario')} [{d.get('reference')}, {d.get('jacobian')} J, "
         f"{d.get('features')}]: {status} at t = {summary.sim_time_s:.1f} s "
