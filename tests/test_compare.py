@@ -70,8 +70,8 @@ def _row(controller, converged=True, fov_exit=False, q_err=0.01, tool_mm=2.0, **
 
 def test_summarize_counts_and_takes_errors_over_the_runs_in_view():
     rows = [
-        _row("a", q_err=0.01, tool_mm=1.0),
-        _row("a", q_err=0.03, tool_mm=3.0),
+        _row("a", q_err=0.01, tool_mm=1.0, reexplorations=1),
+        _row("a", q_err=0.03, tool_mm=3.0, reexplorations=0),
         _row("a", converged=False, fov_exit=True, q_err=1.0, tool_mm=90.0),
         _row("a", converged=True, fov_exit=True, q_err=0.001),  # in view? no: left it
         {"task": "t", "controller": "a", "error": "planning failed"},
@@ -82,6 +82,7 @@ def test_summarize_counts_and_takes_errors_over_the_runs_in_view():
     a, b = cmp.summarize(rows, ["a", "b"])
     assert (a["runs"], a["errors"], a["converged_in_view"], a["fov_exit"]) == (5, 1, 2, 2)
     assert a["within_joint_error_target"] == 1
+    assert a["reexplored"] == 1 and b["reexplored"] == 0
     assert a["final_joint_error_rad"]["median"] == pytest.approx(0.02)
     assert a["final_joint_error_rad"]["p90"] == pytest.approx(np.percentile([0.01, 0.03], 90))
     assert a["final_tool_position_error_mm"]["median"] == pytest.approx(2.0)

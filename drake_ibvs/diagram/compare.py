@@ -68,6 +68,7 @@ _DETAILS = (
     "final_tool_position_error_mm",
     "final_tool_rotation_error_deg",
     "final_q",
+    "reexplorations",
 )
 
 
@@ -268,6 +269,7 @@ def summarize(
                 "errors": len(runs) - len(done),
                 "converged_in_view": len(good),
                 "fov_exit": sum(bool(row["summary"]["fov_exit"]) for row in done),
+                "reexplored": sum(bool(row.get("reexplorations")) for row in done),
                 "within_joint_error_target": int(np.sum(errors <= joint_error_target)),
                 "final_joint_error_rad": _stats(errors),
                 "final_tool_position_error_mm": _stats(
@@ -296,7 +298,8 @@ def format_table(
     target = f"<= {joint_error_target:g} rad"
     header = (
         f"{'controller':20} {'converged':>9} {'fov exit':>8} {target:>11} {'failed':>6} "
-        f"{'q err (rad)':>13} {'tool (mm)':>11} {'tool (deg)':>11} {'path dev (mm)':>13}"
+        f"{'q err (rad)':>13} {'tool (mm)':>11} {'tool (deg)':>11} {'path dev (mm)':>13} "
+        f"{'re-explored':>11}"
     )
     lines = [header, "-" * len(header)]
     for s in summary:
@@ -309,7 +312,8 @@ def format_table(
             f"{_median_p90(s['final_joint_error_rad'], '.3f'):>13} "
             f"{_median_p90(s['final_tool_position_error_mm'], '.1f'):>11} "
             f"{_median_p90(s['final_tool_rotation_error_deg'], '.1f'):>11} "
-            f"{_median_p90(s['max_path_deviation_mm'], '.0f'):>13}"
+            f"{_median_p90(s['max_path_deviation_mm'], '.0f'):>13} "
+            f"{s.get('reexplored', 0):>7}/{n:<{w}}"
         )
     lines.append("(errors over the runs that converged in view: median/90th percentile)")
     return "\n".join(lines)
