@@ -158,7 +158,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._initial_fit_steps = int(initial_fit_steps)
         self._q_delay_periods = int(q_delay_periods)
         self._refit_steps = int(refit_steps)
-        self._initial_covariance = float(initial_covariance)
+        self._initial_P = (initial_covariance * np.eye(self._num_joints)).ravel()  # P_0 = p I
         shape = (self._num_features, self._num_joints)
 
         if initial_jacobian is None:
@@ -180,7 +180,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._J_index = self.DeclareDiscreteState(J0.ravel())
         self._memory = _MemoryLayout.of(self._num_features, self._num_joints)
         memory = np.zeros(self._memory.size)
-        memory[self._memory.P] = (initial_covariance * np.eye(self._num_joints)).ravel()
+        memory[self._memory.P] = self._initial_P
         memory[self._memory.fit_steps] = self._initial_fit_steps
         self._memory_index = self.DeclareDiscreteState(memory)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
@@ -238,7 +238,7 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             reexploring = self._reexploring_port.Eval(context)[0]
             if reexploring > 0.5 and memory[layout.reexploring] < 0.5:
                 # A fresh fit: this sample starts the new moves (module docstring).
-                memory[layout.P] = (self._initial_covariance * np.eye(self._num_joints)).ravel()
+                memory[layout.P] = self._initial_P
                 memory[layout.fitted] = 0.0
                 memory[layout.fit_steps] = self._refit_steps
                 memory[layout.have_prev] = 0.0

@@ -230,12 +230,12 @@ class IbvsController(NoWitnessLeafSystem):
             return since
         return None
 
-    def _should_reexplore(self, context: Context, t: float) -> bool:
-        """Whether the tracking error starts a re-exploration at t (module docstring)."""
+    def _should_reexplore(self, context: Context, t: float, start: float, count: float) -> bool:
+        """Whether the tracking error starts a re-exploration at t (module docstring), after
+        ``count`` of them, the last one started at ``start``."""
         policy = self._reexploration
         if policy is None or self._exploration.is_exploring(t):
             return False
-        start, count = context.get_discrete_state(self._reexploration_index).get_value()
         if count >= policy.max_count:
             return False
         if count and t < start + self._exploration.duration + policy.min_interval_s - 1e-9:
@@ -246,8 +246,8 @@ class IbvsController(NoWitnessLeafSystem):
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         t = context.get_time()
-        if self._should_reexplore(context, t):
-            count = context.get_discrete_state(self._reexploration_index).GetAtIndex(1)
+        start, count = context.get_discrete_state(self._reexploration_index).get_value()
+        if self._should_reexplore(context, t, start, count):
             discrete_state.set_value(self._reexploration_index, [t, count + 1.0])
             discrete_state.set_value(self._reexploring_index, [1.0])
             discrete_state.set_value(self._command_index, self._exploration.command(0.0))
