@@ -262,6 +262,22 @@ def test_command_bad_yaml_key_is_a_clear_error(tmp_path, capsys):
     assert "no_such_key" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    "setting, message",
+    [
+        ("convergence_tolerance_px: 0", "simulation.convergence_tolerance_px must be > 0"),
+        ("convergence_joint_speed: -0.01", "simulation.convergence_joint_speed must be > 0"),
+        ("convergence_hold_time: -1", "simulation.convergence_hold_time must be >= 0"),
+    ],
+)
+def test_command_bad_convergence_settings_are_clear_errors(tmp_path, capsys, setting, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: bad\ninitial_q: [0, 0, 0, 0, 0, 0]\nsimulation:\n  " + setting + "\n")
+    assert simulate_command.run(_parse([str(path)])) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
 def test_command_prints_the_summary_json(tmp_path, capsys):
     target = tmp_path / "out" / "summary.json"
     args = _parse(

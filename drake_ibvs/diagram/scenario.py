@@ -322,11 +322,19 @@ class Scenario:
             ("plant.servo_natural_frequency", self.plant.servo_natural_frequency),
             ("plant.servo_damping_ratio", self.plant.servo_damping_ratio),
             ("simulation.duration", self.simulation.duration),
+            ("simulation.convergence_tolerance_px", self.simulation.convergence_tolerance_px),
+            ("simulation.convergence_joint_speed", self.simulation.convergence_joint_speed),
             ("exploration.amplitude_rad", self.exploration.amplitude_rad),
         )
         for key, value in positive:
             if not (np.isfinite(value) and value > 0):
                 raise DrakeIbvsError(f"scenario {self.name!r}: {key} must be > 0, got {value}.")
+        hold = self.simulation.convergence_hold_time
+        if not (np.isfinite(hold) and hold >= 0):
+            raise DrakeIbvsError(
+                f"scenario {self.name!r}: simulation.convergence_hold_time must be >= 0 (s), "
+                f"got {hold}."
+            )
         ex = self.exploration
         threshold = ex.reexplore_tracking_error_px
         if not (np.isfinite(threshold) and threshold >= 0):
