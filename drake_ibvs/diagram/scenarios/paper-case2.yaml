@@ -91,7 +91,10 @@ planner:
   min_duration: 5.0
   duration: 0.0         # 0 = from the image path length and peak_feature_speed
 simulation:
-  duration: 30.0
+  # Case 2's planned runs settle later than case 1's (seeds 0-59, planned + broyden: converged
+  # by 16.6-37.3 s, case 1 by 25.1 s); with 30 s two of the 60 were cut off while settling at
+  # the goal (benchmarks/README.md, "simulation.py").
+  duration: 40.0
   convergence_tolerance_px: 3.0
   # Settled means a mean joint speed below 0.005 rad/s over 3 s: the weakest joint direction
   # (wrist, ~36 px/rad) is invisible in the RMS image error (0.02 rad = 0.16 px RMS), and with
