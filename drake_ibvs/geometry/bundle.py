@@ -269,7 +269,9 @@ class _Problem:
         Z = np.swapaxes(Z, 2, 3)  # (C, J, M, 3)
         Z[:, 1:] += pose_parameters[..., None, 3:]
         cameras = np.stack([K, self.B @ K + self.e2[None, :, None] * v[:, None, :]], axis=1)
-        w = np.einsum("ckab,cjmb->cjkma", cameras, Z) + self._camera_offsets[None, None, :, None]
+        # (broadcast matmuls: faster than einsum on these small stacks)
+        w = Z[:, :, None] @ np.swapaxes(cameras, -1, -2)[:, None]  # (C, J, 2, M, 3)
+        w += self._camera_offsets[None, None, :, None]
         uv = w[..., :2] / w[..., 2:]  # (C, J, 2, M, 2)
         residuals = (uv - self.images).reshape(C, -1)
         if self.num_prior:
@@ -286,21 +288,19 @@ class _Problem:
             full_jacobian[:, -num_prior:, :8] = d_prior
         pixel_rows = full_jacobian.shape[1] - num_prior
         jacobian = full_jacobian[:, :pixel_rows].reshape(C, J, 2, M, 2, self.num_params)
-        through = np.einsum("cjkmxa,kai->cjkmxi", d_uv, self._sources)
+        through = d_uv @ self._sources[:, None]  # (C, J, 2, M, 2, 3)
         jacobian[..., :5] = through[..., rows] * Z[:, :, None, :, None][..., cols]
         jacobian[:, :, 1, :, :, 5:8] = (d_uv[:, :, 1] @ self.e2)[..., None] * Z[:, :, :, None]
-        d_Z = np.einsum("cjkmxa,ckab->cjkmxb", d_uv, cameras)  # (C, J, 2, M, 2, 3)
+        d_Z = d_uv @ cameras[:, None, :, None]  # (C, J, 2, M, 2, 3)
         if J > 1:
             dZ_dr = np.einsum("cjkab,cmb->cjmak", derivatives, points)  # (C, J-1, M, 3, 3)
-            pose_block = np.concatenate(
-                [np.einsum("cjkmxa,cjmal->cjkmxl", d_Z[:, 1:], dZ_dr), d_Z[:, 1:]], axis=-1
-            )
+            pose_block = np.concatenate([d_Z[:, 1:] @ dZ_dr[:, :, None], d_Z[:, 1:]], axis=-1)
             pose_columns = jacobian[:, 1:, ..., 8 : 8 + 6 * (J - 1)].reshape(
                 C, J - 1, 2, M, 2, J - 1, 6
             )
             pose_index = np.arange(J - 1)
             pose_columns[:, pose_index, :, :, :, pose_index] = np.moveaxis(pose_block, 1, 0)
-        point_block = np.einsum("cjkmxa,cjab->mcjkxb", d_Z, rotations)  # (M, C, J, 2, 2, 3)
+        point_block = np.moveaxis(d_Z @ rotations[:, :, None, None], 3, 0)  # (M, C, J, 2, 2, 3)
         point_columns = jacobian[..., 8 + 6 * (J - 1) :].reshape(C, J, 2, M, 2, M, 3)
         point_index = np.arange(M)
         point_columns[:, :, :, point_index, :, point_index] = point_block

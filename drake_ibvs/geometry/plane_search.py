@@ -63,7 +63,7 @@ def nearest_rotation_conjugates(linear: np.ndarray) -> tuple[np.ndarray, np.ndar
     valid &= complex_pair.any(axis=1)
     moved = np.where(complex_pair, values / np.abs(values), 1.0)
     with np.errstate(all="ignore"):
-        result = np.einsum("pij,pj,pjk->pik", vectors, moved, np.linalg.inv(vectors)).real
+        result = ((vectors * moved[:, None, :]) @ np.linalg.inv(vectors)).real
     valid &= np.all(np.isfinite(result), axis=(1, 2))
     return np.where(valid[:, None, None], result, np.eye(3)), valid
 
@@ -87,8 +87,8 @@ class _PlaneScore:
 
     def _project(self, Z: np.ndarray, q: np.ndarray) -> np.ndarray:
         """`(P, 2, M, 2)` pixels of affine points `(P, M, 3)`, via X = (Z, q.Z - 1)."""
-        X = np.concatenate([Z, np.einsum("pmi,pi->pm", Z, q)[..., None] - 1.0], axis=-1)
-        x = np.einsum("cij,pmj->pcmi", self.cameras, X)
+        X = np.concatenate([Z, (Z @ q[..., None]) - 1.0], axis=-1)
+        x = X[:, None] @ np.swapaxes(self.cameras, 1, 2)  # (P, 2, M, 3)
         return x[..., :2] / x[..., 2:]
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
@@ -108,10 +108,10 @@ class _PlaneScore:
             linear, ok = nearest_rotation_conjugates(raw)
             # a pose whose fit is no rotation conjugate keeps its raw fit (and its error)
             linear = np.where(ok[:, None, None], linear, raw)
-            offset = Z[:, pose].mean(axis=1) - np.einsum("pij,pj->pi", linear, Z[:, 0].mean(1))
-            forward = np.einsum("pij,pmj->pmi", linear, Z[:, 0]) + offset[:, None]
+            offset = Z[:, pose].mean(axis=1) - (linear @ Z[:, 0].mean(1)[..., None])[..., 0]
+            forward = Z[:, 0] @ np.swapaxes(linear, 1, 2) + offset[:, None]
             inverse = np.linalg.inv(linear)
-            backward = np.einsum("pij,pmj->pmi", inverse, Z[:, pose] - offset[:, None])
+            backward = (Z[:, pose] - offset[:, None]) @ np.swapaxes(inverse, 1, 2)
             residuals.append(self._project(forward, q) - self.images[pose])
             residuals.append(self._project(backward, q) - self.images[0])
         residuals = np.concatenate([r.reshape(len(q), -1) for r in residuals], axis=1)
