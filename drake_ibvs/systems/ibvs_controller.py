@@ -205,9 +205,14 @@ class IbvsController(NoWitnessLeafSystem):
             (N,) joint velocity (rad/s).
         """
         t = context.get_time()
+        start = context.get_discrete_state(self._reexploration_index).GetAtIndex(0)
+        return self._command(context, t, self._reexploring_since(t, start))
+
+    def _command(self, context: Context, t: float, since: float | None) -> np.ndarray:
+        """:meth:`compute_command`, given the time ``since`` the running re-exploration began
+        (None: none is running)."""
         if self._exploration is not None and self._exploration.is_exploring(t):
             return self._exploration.command(t)
-        since = self._reexploring_since(context, t)
         if since is not None:
             return self._exploration.command(since)
         s_star = self._reference_port.Eval(context)
@@ -220,11 +225,11 @@ class IbvsController(NoWitnessLeafSystem):
             J, s, s_star, self._gain, rate, self._limits, self._damping
         )
 
-    def _reexploring_since(self, context: Context, t: float) -> float | None:
-        """Time since the start of the running re-exploration (s), or None."""
+    def _reexploring_since(self, t: float, start: float) -> float | None:
+        """Time since the start of the running re-exploration (s), or None; ``start`` is when
+        the last one began (NaN: none yet)."""
         if self._reexploration is None:
             return None
-        start = context.get_discrete_state(self._reexploration_index).GetAtIndex(0)
         since = t - start  # NaN before the first one
         if since < self._exploration.duration - _RELATIVE_TOLERANCE * self._period:
             return since
@@ -252,6 +257,6 @@ class IbvsController(NoWitnessLeafSystem):
             discrete_state.set_value(self._reexploring_index, [1.0])
             discrete_state.set_value(self._command_index, self._exploration.command(0.0))
             return
-        reexploring = self._reexploring_since(context, t) is not None
-        discrete_state.set_value(self._reexploring_index, [1.0 if reexploring else 0.0])
-        discrete_state.set_value(self._command_index, self.compute_command(context))
+        since = self._reexploring_since(t, start)
+        discrete_state.set_value(self._reexploring_index, [0.0 if since is None else 1.0])
+        discrete_state.set_value(self._command_index, self._command(context, t, since))
