@@ -33,7 +33,7 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
-from drake_ibvs.geometry.synthetic import (  # noqa: E402
+from drake_ibvs.testing.synthetic_tasks import (  # noqa: E402
     MeasuredImages,
     PlanningTask,
     random_task,

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.vision.blobs import detect_colored_blobs, reference_hues
 
 LED_COLORS = np.array(

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drake_ibvs.control import ExplorationSchedule
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 
 M, N = 5, 6

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from drake_ibvs.cli import main
-from drake_ibvs.geometry.synthetic import random_task
+from drake_ibvs.testing.synthetic_tasks import random_task
 
 EXAMPLE = files("drake_ibvs") / "examples" / "paper_task.json"
 OUTPUT_KEYS = {

@@ -9,7 +9,7 @@ from drake_ibvs import cli
 from drake_ibvs.diagram import compare as cmp
 from drake_ibvs.diagram.scenario import dump_scenario
 from drake_ibvs.diagram.tasks import load_task, task_names
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 
 def test_parse_controller():

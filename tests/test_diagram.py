@@ -16,13 +16,13 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from drake_ibvs.analysis import metrics
-from drake_ibvs.diagram import simulate_command
+from drake_ibvs.cli import simulate as simulate_command
 from drake_ibvs.diagram.builder import build_diagram
 from drake_ibvs.diagram.robot import led_positions_from_q
 from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.diagram.simulate import SUMMARY_KEYS, simulate
 from drake_ibvs.diagram.tasks import load_task
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 PERIOD = 0.1
 

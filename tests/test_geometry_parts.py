@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from drake_ibvs.geometry import DrakeIbvsError, bundle
+from drake_ibvs.geometry import DrakeIbvsError
+from drake_ibvs.geometry import bundle_adjustment as bundle
 from drake_ibvs.geometry.epipolar import (
     canonical_cameras,
     estimate_fundamental,
@@ -24,8 +25,8 @@ from drake_ibvs.geometry.knots import (
     translation_elation,
 )
 from drake_ibvs.geometry.screw import analyse_screw
-from drake_ibvs.geometry.synthesis import project
 from drake_ibvs.geometry.triangulation import triangulate
+from drake_ibvs.geometry.view_synthesis import project
 
 
 def _rotation(rng: np.random.Generator, angle: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ibvs.control import ExplorationSchedule, Reexploration
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
 

@@ -12,7 +12,7 @@ from drake_ibvs.control import (
     scale_to_limits,
 )
 from drake_ibvs.control.ibvs_law import ibvs_joint_velocity_unchecked
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 M, N = 5, 6
 

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry import plan_trajectory
-from drake_ibvs.geometry.errors import DrakeIbvsError
-from drake_ibvs.geometry.synthetic import random_task
 from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner
+from drake_ibvs.testing.synthetic_tasks import random_task
 
 M = 5
 PERIOD = 0.1

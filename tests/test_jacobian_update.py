@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drake_ibvs.control import ExplorationSchedule, broyden_update, rls_update
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 M, N = 5, 6
 

@@ -33,7 +33,7 @@ from drake_ibvs.geometry.paper_estimators import (
 )
 from drake_ibvs.geometry.planner import ESTIMATORS
 from drake_ibvs.geometry.reconstruction import Reconstruction, reconstruct
-from drake_ibvs.geometry.synthetic import PlanningTask, random_task
+from drake_ibvs.testing.synthetic_tasks import PlanningTask, random_task
 
 #: The paper-like task of benchmarks/planner.py (5 points, 21 + 10 points for F).
 TASK_ARGS = {"rotation_deg": (40.0, 170.0), "translation_mm": (300.0, 500.0)}

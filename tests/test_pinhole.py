@@ -7,7 +7,7 @@ import pytest
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.systems.sensors import CameraInfo
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import PinholeCamera, rpy_to_rotation, stereo_measurement
 
 

@@ -1,6 +1,6 @@
 """Property tests: noise-free, the planner reproduces the synthetic ground truth exactly.
 
-Tasks come from :mod:`drake_ibvs.geometry.synthetic` (random rigid motions, rotation 0-170 deg
+Tasks come from :mod:`drake_ibvs.testing.synthetic_tasks` (random rigid motions, rotation 0-170 deg
 about any axis, translation up to 500 mm, non-coplanar gripper points, random uncalibrated
 cameras). Noise-free images without rounding must give the ground-truth views within 1e-6 px
 and the rotation angle within 1e-6 rad for every estimator (DESIGN.md §2, "The ground truth the
@@ -20,7 +20,7 @@ from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from drake_ibvs.geometry import ESTIMATORS, DrakeIbvsError, PlanResult, plan_trajectory
-from drake_ibvs.geometry.synthetic import PlanningTask, random_task
+from drake_ibvs.testing.synthetic_tasks import PlanningTask, random_task
 
 METHODS = ("linear", "reprojection", "full", "bundle")
 PX_TOL = 1e-6

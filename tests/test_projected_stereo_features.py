@@ -10,7 +10,7 @@ from pydrake.multibody.tree import BodyIndex, SpatialInertia
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.projected_stereo_features import NOISE_BLOCK, ProjectedStereoFeatures
 from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
 

@@ -29,7 +29,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.stereo_feature_extractor import (
     StereoFeatureExtractor,
     camera_info_from_pinhole,

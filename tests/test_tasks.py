@@ -8,7 +8,7 @@ import pytest
 from drake_ibvs.diagram.builder import build_diagram, scenario_cameras
 from drake_ibvs.diagram.robot import dh_forward_kinematics, led_positions_from_q
 from drake_ibvs.diagram.tasks import TaskSampling, random_task
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import stereo_measurement
 
 

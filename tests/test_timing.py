@@ -14,7 +14,7 @@ from drake_ibvs.control.timing import (
     min_jerk_fraction,
     trajectory_duration,
 )
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 M = 5
 RNG = np.random.default_rng(7)

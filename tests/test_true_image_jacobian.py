@@ -5,7 +5,7 @@ import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_ibvs.diagram import robot as R
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.true_image_jacobian import TrueImageJacobian
 from drake_ibvs.vision.pinhole import PinholeCamera
 

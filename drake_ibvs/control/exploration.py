@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 __all__ = ["DEFAULT_EXPLORATION_AMPLITUDE", "ExplorationSchedule", "Reexploration"]
 

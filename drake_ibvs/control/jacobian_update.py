@@ -38,7 +38,7 @@ import math
 import numpy as np
 from scipy.linalg.lapack import dpotrf
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 __all__ = [
     "DEFAULT_FORGETTING",

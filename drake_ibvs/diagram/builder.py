@@ -88,7 +88,7 @@ from pydrake.systems.sensors import RgbdSensor
 from drake_ibvs.control.exploration import ExplorationSchedule, Reexploration
 from drake_ibvs.diagram.robot import DEFAULT_CAMERAS, LED_COLORS, RobotModel, add_robot
 from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS, Scenario
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
 from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner

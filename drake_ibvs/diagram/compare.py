@@ -32,7 +32,7 @@ import numpy as np
 from tqdm import tqdm
 
 from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS, TRUE_JACOBIANS, Scenario
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 __all__ = [
     "CONTROLLERS",

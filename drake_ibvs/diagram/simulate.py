@@ -40,7 +40,7 @@ from drake_ibvs.analysis import metrics, plots
 from drake_ibvs.diagram.builder import DiagramHandles, build_diagram
 from drake_ibvs.diagram.robot import LED_COLORS
 from drake_ibvs.diagram.scenario import Scenario, dump_scenario, load_scenario
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import CameraRig
 
 __all__ = ["SUMMARY_KEYS", "SimulationLogs", "SimulationSummary", "simulate"]

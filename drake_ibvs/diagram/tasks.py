@@ -41,7 +41,7 @@ from drake_ibvs.diagram.robot import (
     led_positions_from_q,
 )
 from drake_ibvs.diagram.scenario import Scenario, load_scenario
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.vision.pinhole import CameraRig
 
 __all__ = ["TaskSampling", "load_task", "random_task", "task_names"]

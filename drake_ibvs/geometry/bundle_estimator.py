@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_ibvs.geometry.bundle import ImageFramePrior, most_plausible, screen_candidates
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.bundle_adjustment import ImageFramePrior, most_plausible, screen_candidates
 from drake_ibvs.geometry.estimate import MotionEstimate, estimate_linear, fixed_plane_of_motions
 from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.plane_search import candidate_planes
@@ -29,14 +29,14 @@ SEARCH = {
     "extra_poses": {"num_candidates": 1, "num_polished": 2, "iterations": 5, "num_unpolished": 10},
 }
 #: Every start is adjusted briefly (iterations); (how many of the best, iterations) are then
-#: adjusted further (:func:`~drake_ibvs.geometry.bundle.screen_candidates`). Two poses
+#: adjusted further (:func:`~drake_ibvs.geometry.bundle_adjustment.screen_candidates`). Two poses
 #: leave slow, nearly flat valleys, so their screening runs longer; with the image-frame
 #: prior (:data:`FRAME_PRIOR`) holding the valleys, 20 screening steps and 4 polished fits
 #: fail no more often than 30 and 6 and save ~10 ms.
 SCREEN_ITERATIONS = {"two_poses": 20, "extra_poses": 10}
 POLISH = {"two_poses": (4, 100), "extra_poses": (2, 70)}
 #: Fits within this factor of the best RMS count as equally good; among them the one with
-#: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle.most_plausible`).
+#: the squarest pixels wins (:func:`~drake_ibvs.geometry.bundle_adjustment.most_plausible`).
 SIMILAR_FIT = 1.2
 #: A fit whose cost exceeds this multiple of the best one's (RMS ratio 1.41 > SIMILAR_FIT)
 #: cannot be chosen, so its polish stops.
@@ -45,7 +45,7 @@ PRUNE_RATIO = 2.0
 #: F's epipolar RMS (plus a floor, px): for a good fit both measure the same image noise.
 POOR_FIT_RATIO = 3.0
 POOR_FIT_FLOOR_PX = 1e-6
-#: The square-pixel prior inside the adjustment (see :mod:`~drake_ibvs.geometry.bundle`): its
+#: The square-pixel prior inside the adjustment (:mod:`~.bundle_adjustment`): its
 #: residuals (relative skew and aspect error of both cameras) are weighted by this
 #: factor times F's epipolar RMS, i.e. a prior standard deviation of ~1/40 = 2.5 % in units
 #: of the image noise (0 for noise-free images). Two poses leave near-ties that the pixels
@@ -53,7 +53,7 @@ POOR_FIT_FLOOR_PX = 1e-6
 #: there fails more often at a = 3).
 INTRINSICS_PRIOR = {"two_poses": 40.0, "extra_poses": 0.0}
 #: The weak principal-point and focal-length prior inside the adjustment
-#: (:class:`~drake_ibvs.geometry.bundle.ImageFramePrior`, its centre and size taken from the
+#: (:class:`~.bundle_adjustment.ImageFramePrior`, its centre and size taken from the
 #: pixels seen, :func:`_image_frame_prior`): (principal-point, log focal length) weights in
 #: units of F's epipolar RMS, i.e. prior standard deviations of 1/5 of the extent of the
 #: points seen and a factor e in focal length; None for none. Two poses leave valleys along
@@ -64,7 +64,7 @@ FRAME_PRIOR: dict[str, tuple[float, float] | None] = {"two_poses": (5.0, 1.0), "
 
 
 def _image_frame_prior(recon: Reconstruction, weights: tuple[float, float]) -> ImageFramePrior:
-    """The :class:`~drake_ibvs.geometry.bundle.ImageFramePrior` of the pixels seen.
+    """The :class:`~drake_ibvs.geometry.bundle_adjustment.ImageFramePrior` of the pixels seen.
 
     The planner is not told the image size; the gripper points at every pose and the
     calibration points (reprojected: the consistent ones) stand in for it. Each camera's
@@ -118,7 +118,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
 
     All residuals are in pixels, every pose (extra poses included) shares the one upgrade
     A, and the result is a displacement conjugate by construction
-    (:mod:`drake_ibvs.geometry.bundle`). The adjustment starts from many planes at
+    (:mod:`drake_ibvs.geometry.bundle_adjustment`). The adjustment starts from many planes at
     infinity (a pixel-score search plus grid planes around the points); all are adjusted
     briefly, the best few to convergence, and the most plausible of the equally good fits
     is kept; a warning says so if even that fit is poor. Square pixels (zero skew, unit

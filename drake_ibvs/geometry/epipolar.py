@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 #: OpenCV estimators selectable by name; "8point" is Hartley's normalised 8-point algorithm.
 FUNDAMENTAL_METHODS = {

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.reconstruction import Reconstruction
 from drake_ibvs.geometry.screw import analyse_screw, normalize_motion

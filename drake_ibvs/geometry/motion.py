@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 
 def normalising_similarity(X: np.ndarray) -> np.ndarray:

@@ -80,7 +80,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import leastsq
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.estimate import MotionEstimate, plane_from_extra_poses
 from drake_ibvs.geometry.motion import estimate_motion_linear, normalising_similarity
 from drake_ibvs.geometry.reconstruction import Reconstruction

@@ -7,19 +7,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
-from drake_ibvs.geometry.errors import DrakeIbvsError
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
 from drake_ibvs.geometry.reconstruction import reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
-from drake_ibvs.geometry.synthesis import project, synthesize_views
 from drake_ibvs.geometry.validation import (
     as_stereo_points,
     check_gripper_points,
     check_not_coplanar,
     check_views,
 )
+from drake_ibvs.geometry.view_synthesis import project, synthesize_views
 
 #: Estimators by name; `plan_trajectory(method=None)` uses :data:`DEFAULT_METHOD`.
 ESTIMATORS: dict[str, Estimator] = {

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 #: Relative size below which a singular value of (H - I) counts as zero (noise-free data).
 #: Exact pure rotations give sigma_3 / sigma_1 <= 7e-13 and general screws down to 1.4e-8

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 #: Two gripper points closer than this in both images count as the same point.
 DUPLICATE_TOLERANCE_PX = 0.5

@@ -59,7 +59,7 @@ from drake_ibvs.control.jacobian_update import (
     broyden_update_unchecked,
     rls_update_unchecked,
 )
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["BroydenJacobianEstimator"]

@@ -44,7 +44,7 @@ from drake_ibvs.control.ibvs_law import (
     ibvs_joint_velocity_unchecked,
     joint_velocity_limits,
 )
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["IbvsController"]

@@ -38,7 +38,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 

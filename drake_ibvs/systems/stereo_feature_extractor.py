@@ -39,7 +39,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import Context, DiscreteValues
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 from drake_ibvs.vision.blobs import detect_colored_blobs, reference_hues
 from drake_ibvs.vision.pinhole import PinholeCamera

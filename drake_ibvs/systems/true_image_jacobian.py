@@ -43,7 +43,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 from drake_ibvs.vision.pinhole import PinholeCamera
 

@@ -1,4 +1,4 @@
-"""Tests of the synthetic ground truth (drake_ibvs.geometry.synthetic)."""
+"""Tests of the synthetic ground truth (drake_ibvs.testing.synthetic_tasks)."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
-from drake_ibvs.geometry.synthetic import (
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.testing.synthetic_tasks import (
     TASK_KINDS,
     PlanningTask,
     coplanarity_heights,

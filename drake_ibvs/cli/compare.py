@@ -1,4 +1,4 @@
-"""``drake-ibvs compare TASK [TASK ...] [options]``: arguments and runner (``cli.py`` calls these).
+"""``drake-ibvs compare TASK [TASK ...] [options]``: its arguments and runner.
 
 Prints the tally of :func:`drake_ibvs.diagram.compare.summarize` as a table on stdout (and, with
 ``--json``, writes the runs and the tally); a user error prints ``drake-ibvs compare: error:
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 __all__ = ["add_arguments", "run"]
 

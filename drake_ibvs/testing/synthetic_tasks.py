@@ -32,7 +32,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 TaskKind = Literal["general", "pure_rotation", "pure_translation", "defective"]
 TruthMode = Literal["knot", "screw"]

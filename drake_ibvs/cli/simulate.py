@@ -1,4 +1,4 @@
-"""``drake-ibvs simulate SCENARIO [options]``: arguments and runner (``cli.py`` calls these).
+"""``drake-ibvs simulate SCENARIO [options]``: its arguments and runner.
 
 Prints the summary JSON (exactly the keys of :data:`drake_ibvs.diagram.simulate.SUMMARY_KEYS`)
 to stdout and one human line to stderr; a user error (:class:`DrakeIbvsError`: unknown
@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS, Scenario
-from drake_ibvs.geometry.errors import DrakeIbvsError
+from drake_ibvs.errors import DrakeIbvsError
 
 __all__ = ["add_arguments", "run"]
 
