@@ -33,11 +33,12 @@ from collections import deque
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import Meshcat, Rgba
+from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
 from drake_ibvs.analysis import metrics, plots
 from drake_ibvs.diagram.builder import DiagramHandles, build_diagram
+from drake_ibvs.diagram.meshcat_drawing import draw_knot_paths
 from drake_ibvs.diagram.robot import LED_COLORS
 from drake_ibvs.diagram.scenario import Scenario, dump_scenario, load_scenario
 from drake_ibvs.errors import DrakeIbvsError
@@ -327,7 +328,10 @@ def simulate(
     )
     summary.details = _details(handles, context, monitor, stopped, converged)
     if meshcat is not None:
-        _draw_knot_paths(meshcat, logs, start, goal)
+        path = None
+        if logs.servo_start is not None:
+            path = logs.knot_positions[logs.times >= logs.servo_start - 1e-9]
+        draw_knot_paths(meshcat, path, start, goal)
     if output is not None:
         write_outputs(output, summary, handles, meshcat)
     return summary
@@ -394,17 +398,6 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
     if trajectory is not None:
         details["trajectory_duration_s"] = trajectory.duration
     return details
-
-
-def _draw_knot_paths(meshcat: Meshcat, logs: SimulationLogs, start, goal) -> None:
-    """The executed knot-LED path and the straight segment, as lines (for the viewer)."""
-    meshcat.SetLine(
-        "drake_ibvs/knot/straight", np.column_stack([start, goal]), 2.0, Rgba(0.1, 0.6, 0.1, 1)
-    )
-    if logs.servo_start is not None:
-        path = logs.knot_positions[logs.times >= logs.servo_start - 1e-9]
-        if len(path) >= 2:
-            meshcat.SetLine("drake_ibvs/knot/executed", path.T.copy(), 2.0, Rgba(0.8, 0.1, 0.1, 1))
 
 
 def write_outputs(
