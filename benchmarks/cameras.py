@@ -9,7 +9,7 @@ Usage::
 Everything here is ground truth (the true model and cameras), for choosing the simulated rig;
 nothing of it reaches the planner, the estimator or the controller.
 
-(a) The default rig (``robot.DEFAULT_CAMERAS``): border margins of the LED centres at the
+(a) The default rig (``station.cameras.DEFAULT_RIGS``): border margins of the LED centres at the
     initial and goal poses of both cases, along the ideal planned path (DESIGN.md §2: the knot
     LED on the straight line, rotation about it) and at the exploration's "out" poses
     (initial q + 0.1 rad on one joint); LED image radius and smallest LED-to-LED distance; the
@@ -56,12 +56,11 @@ import numpy as np  # noqa: E402
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from drake_ibvs.control.ibvs_law import PUMA560_MAX_JOINT_VELOCITY, ibvs_joint_velocity  # noqa: E402
-from drake_ibvs.diagram.robot import (  # noqa: E402
-    DEFAULT_CAMERAS,
-    LED_RADIUS,
-    dh_forward_kinematics,
-    led_positions_from_q,
-)
+from drake_ibvs.station.arms import PUMA560  # noqa: E402
+from drake_ibvs.station.cameras import DEFAULT_RIGS  # noqa: E402
+from drake_ibvs.station.robot import LED_RADIUS, led_positions_from_q  # noqa: E402
+
+DEFAULT_CAMERAS = DEFAULT_RIGS["puma560"]
 from drake_ibvs.diagram.scenario import load_scenario  # noqa: E402
 from drake_ibvs.vision.pinhole import PinholeCamera  # noqa: E402
 
@@ -87,7 +86,7 @@ LIMITS = np.asarray(PUMA560_MAX_JOINT_VELOCITY, float)
 
 def planned_path(qa: np.ndarray, qb: np.ndarray, samples: int = 21, knot: int = 0) -> np.ndarray:
     """(samples, M, 3) LED positions along the ideal plan (DESIGN.md §2)."""
-    Ta, Tb = dh_forward_kinematics(qa), dh_forward_kinematics(qb)
+    Ta, Tb = PUMA560.forward_kinematics(qa), PUMA560.forward_kinematics(qb)
     Pa, Pb = led_positions_from_q(qa), led_positions_from_q(qb)
     rotvec = Rotation.from_matrix(Tb[:3, :3] @ Ta[:3, :3].T).as_rotvec()
     G0, Gn = Pa[knot], Pb[knot]
@@ -272,7 +271,7 @@ class _Renderer:
         from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
         from pydrake.systems.framework import DiagramBuilder
 
-        from drake_ibvs.diagram.robot import LED_COLORS, add_robot
+        from drake_ibvs.station.robot import LED_COLORS, add_robot
         from drake_ibvs.systems.stereo_feature_extractor import (
             StereoFeatureExtractor,
             make_rgbd_sensor,

@@ -47,7 +47,8 @@ from typing import Any  # noqa: E402
 import numpy as np  # noqa: E402
 
 from drake_ibvs.control.ibvs_law import PUMA560_MAX_JOINT_VELOCITY  # noqa: E402
-from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS  # noqa: E402
+from drake_ibvs.control.modes import TRUE_JACOBIANS  # noqa: E402
+from drake_ibvs.station.config import RENDERERS  # noqa: E402
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "simulation.json"
 FAILURES = Path("/tmp/planner_failures")
@@ -65,11 +66,11 @@ DIRECT_JACOBIANS = tuple(TRUE_JACOBIANS)
 #: view.
 SERVOS: dict[str, dict[str, Any]] = {
     "scenario": {},
-    "constant-gain": {"gain_at_goal": 0.0},
+    "constant-gain": {"gain_at_goal": None},
     "puma-limits": {
         "gain": 2.0,
-        "gain_at_goal": 0.0,
-        "max_joint_velocity": list(PUMA560_MAX_JOINT_VELOCITY),
+        "gain_at_goal": None,
+        "max_joint_velocity": [float(v) for v in PUMA560_MAX_JOINT_VELOCITY],
     },
 }
 #: The issue's acceptance rows: planned + broyden and direct + true (J at the current q). The
@@ -96,11 +97,7 @@ def _label(features: str, renderer: str | None, servo: str = "scenario") -> str:
 
 def _with_servo(scenario, servo: str):
     """``scenario`` with the controller overrides of ``SERVOS[servo]``."""
-    import dataclasses
-
-    return scenario.replace(
-        controller=dataclasses.replace(scenario.controller, **SERVOS[servo])
-    ).validate()
+    return scenario.with_overrides({"controller": SERVOS[servo]})
 
 
 def _configs(scenario_jacobian: str, servo: str = "scenario") -> list[tuple[str, str]]:
@@ -110,6 +107,20 @@ def _configs(scenario_jacobian: str, servo: str = "scenario") -> list[tuple[str,
     if own and servo == "scenario":
         out.append(("planned", scenario_jacobian))
     out.extend(("direct", jacobian) for jacobian in DIRECT_JACOBIANS)
+    return out
+
+
+def _overrides(
+    features: str, renderer: str | None, reference: str | None = None,
+    jacobian: str | None = None, seed: int | None = None,
+) -> dict[str, Any]:
+    """The scenario overrides of one matrix cell."""
+    source = {"source": features, "renderer": renderer, "seed": seed}
+    out: dict[str, Any] = {"features": {k: v for k, v in source.items() if v is not None}}
+    if reference is not None:
+        out["planner"] = {"reference": reference}
+    if jacobian is not None:
+        out["jacobian"] = jacobian
     return out
 
 
@@ -126,14 +137,10 @@ def planner_replay(
     from scipy.spatial.transform import Rotation
 
     from drake_ibvs.diagram.builder import build_diagram
+    from drake_ibvs.station.robot import FramePositions
 
     diagram, h = build_diagram(
-        scenario,
-        features=features,
-        renderer=renderer,
-        reference="planned",
-        jacobian=jacobian,
-        seed=seed,
+        scenario.with_overrides(_overrides(features, renderer, "planned", jacobian, seed))
     )
     simulator = Simulator(diagram)
     simulator.Initialize()
@@ -160,17 +167,11 @@ def planner_replay(
     out["latency_s"] = time.perf_counter() - t
 
     # Ground truth (DESIGN.md §2): the knot LED on the straight line, rotation about w.
-    plant, robot = h.plant, h.robot
-    ctx = plant.CreateDefaultContext()
+    kinematics, robot = FramePositions(h.plant, h.robot), h.robot
 
     def pose_and_leds(q):
-        plant.SetPositions(ctx, robot.arm, q)
-        world = plant.world_frame()
-        X = plant.CalcRelativeTransform(ctx, world, robot.flange_frame)
-        p = np.array(
-            [plant.CalcRelativeTransform(ctx, world, f).translation() for f in robot.led_frames]
-        )
-        return X.rotation().matrix(), p
+        X = kinematics.poses(q, [robot.flange_frame])[0]
+        return X.rotation().matrix(), kinematics.positions(q, robot.led_frames)
 
     R0, P0 = pose_and_leds(h.initial_q)
     R1, P1 = pose_and_leds(h.goal_q)
@@ -210,12 +211,7 @@ def run_case(args: tuple[str, str, str | None, str, str, str, int]) -> dict[str,
     }
     try:
         summary = simulate(
-            scenario,
-            features=features,
-            renderer=renderer,
-            reference=reference,
-            jacobian=jacobian,
-            seed=seed,
+            scenario, overrides=_overrides(features, renderer, reference, jacobian, seed)
         )
         row["summary"] = summary.to_dict()
         row["details"] = summary.details
@@ -338,8 +334,8 @@ def _bare_plant(scenario, hold_servo: bool):
     from pydrake.systems.framework import DiagramBuilder
     from pydrake.systems.primitives import ConstantVectorSource
 
-    from drake_ibvs.diagram.builder import _add_joint_servo
-    from drake_ibvs.diagram.robot import add_robot
+    from drake_ibvs.station.joint_servo import add_joint_servo
+    from drake_ibvs.station.robot import add_robot
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, scenario.plant.time_step)
@@ -348,10 +344,10 @@ def _bare_plant(scenario, hold_servo: bool):
     q0 = np.asarray(scenario.initial_q, dtype=float)
     plant.SetDefaultPositions(robot.arm, q0)
     if hold_servo:
-        _, (command_in, v_in), _ = _add_joint_servo(builder, plant, robot, scenario)
+        servo = add_joint_servo(builder, plant, robot, scenario.plant, q0)
         zero = builder.AddSystem(ConstantVectorSource(np.zeros(6)))
-        builder.Connect(zero.get_output_port(), command_in)
-        builder.Connect(zero.get_output_port(), v_in)
+        builder.Connect(zero.get_output_port(), servo.position_command)
+        builder.Connect(zero.get_output_port(), servo.velocity_command)
     else:
         context = plant.CreateDefaultContext()
         tau = -plant.CalcGravityGeneralizedForces(context)
@@ -425,7 +421,7 @@ def timing(
     from drake_ibvs.diagram.scenario import load_scenario
 
     scenario = load_scenario(name)
-    diagram, h = build_diagram(scenario, features=features, renderer=renderer)
+    diagram, h = build_diagram(scenario.with_overrides(_overrides(features, renderer)))
     simulator = Simulator(diagram)
     simulator.Initialize()
     simulator.AdvanceTo(h.planner.plan_time + 2 * scenario.camera_period)  # planned
@@ -440,7 +436,7 @@ def timing(
     bare_wall = min(before["wall_s_per_sim_s"], after["wall_s_per_sim_s"])
     # Where the time goes: the Python callbacks (exclusive), on a second, instrumented run.
     with _Breakdown() as breakdown:
-        d2, h2 = build_diagram(scenario, features=features, renderer=renderer)
+        d2, h2 = build_diagram(scenario.with_overrides(_overrides(features, renderer)))
         sim2 = Simulator(d2)
         sim2.Initialize()
         sim2.AdvanceTo(h2.planner.plan_time + 2 * scenario.camera_period)
@@ -482,7 +478,7 @@ def end_to_end(
 
     scenario = load_scenario(name)
     runs = [
-        simulate(scenario, features=features, renderer=renderer, seed=seed)
+        simulate(scenario, overrides=_overrides(features, renderer, seed=seed))
         for _ in range(max(1, repeats))
     ]
     rtfs = [run.sim_time_s / run.wall_time_s for run in runs]

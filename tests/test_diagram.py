@@ -18,11 +18,11 @@ from pydrake.systems.analysis import Simulator
 from drake_ibvs.analysis import metrics
 from drake_ibvs.cli import simulate as simulate_command
 from drake_ibvs.diagram.builder import build_diagram
-from drake_ibvs.diagram.robot import led_positions_from_q
 from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.diagram.simulate import SUMMARY_KEYS, simulate
 from drake_ibvs.diagram.tasks import load_task
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.robot import led_positions_from_q
 
 PERIOD = 0.1
 
@@ -35,11 +35,16 @@ def case1():
 @pytest.fixture(scope="module")
 def planned_run(case1):
     """paper-case1, projected features, planned reference: 5 s (exploration, plan, servo)."""
-    diagram, handles = build_diagram(case1, features="projected")
+    diagram, handles = build_diagram(case1.with_overrides({"features": {"source": "projected"}}))
     simulator = Simulator(diagram)
     simulator.Initialize()
     simulator.AdvanceTo(5.0)
     return diagram, handles, simulator.get_context()
+
+
+DIRECT = {"planner": {"reference": "direct"}}
+DIRECT_TRUE = {**DIRECT, "jacobian": "true"}
+UNBOUNDED = {"respect_image_bounds": False}
 
 
 def test_ports_are_named_and_sized(planned_run):
@@ -123,13 +128,17 @@ def test_exploration_gives_the_first_jacobian(case1, initial_fit, scale):
     scenario = case1.replace(
         estimator=dataclasses.replace(case1.estimator, initial_fit=initial_fit)
     ).validate()
-    diagram, handles = build_diagram(scenario, features="projected", jacobian="broyden")
+    diagram, handles = build_diagram(
+        scenario.with_overrides({"features": {"source": "projected"}, "jacobian": "broyden"})
+    )
     simulator = Simulator(diagram)
     simulator.Initialize()
     simulator.AdvanceTo(1.4)  # 12 moves of 0.1 s, then the two periods of feature latency
     context = simulator.get_context()
     J = handles.jacobian.jacobian(handles.jacobian.GetMyContextFromRoot(context))
-    _, truth = build_diagram(scenario, features="projected", jacobian="true")
+    _, truth = build_diagram(
+        scenario.with_overrides({"features": {"source": "projected"}, "jacobian": "true"})
+    )
     J_true = truth.jacobian.jacobian_at(np.asarray(case1.initial_q))
     # The best scalar fit of J to J_true, and what it leaves (pixel noise, finite differences).
     fitted = float(np.sum(J * J_true) / np.sum(J_true * J_true))
@@ -140,12 +149,10 @@ def test_exploration_gives_the_first_jacobian(case1, initial_fit, scale):
 def test_direct_baseline_leaves_the_image_and_converges_if_the_bounds_are_ignored(case1):
     """Fig. 7a: plain IBVS with the exact J leaves the image; "the final goal seems to be
     achieved by ignoring the image limits in the simulation"."""
-    bounded = simulate(case1, reference="direct", jacobian="true", duration=12.0)
+    bounded = simulate(case1, overrides=DIRECT_TRUE, duration=12.0)
     assert bounded.fov_exit and not bounded.converged
     assert bounded.details["stop_reason"] == "fov_exit"
-    summary = simulate(
-        case1, reference="direct", jacobian="true", ignore_image_bounds=True, duration=12.0
-    )
+    summary = simulate(case1, overrides={**DIRECT_TRUE, "features": UNBOUNDED}, duration=12.0)
     assert list(summary.to_dict()) == list(SUMMARY_KEYS)
     assert summary.converged and summary.fov_exit
     assert summary.final_image_error_px < case1.simulation.convergence_tolerance_px
@@ -156,7 +163,9 @@ def test_direct_baseline_leaves_the_image_and_converges_if_the_bounds_are_ignore
 
 @pytest.mark.parametrize("jacobian, at", [("true-desired", "desired"), ("true-mean", "mean")])
 def test_true_jacobian_policies_are_switches_of_the_diagram(case1, jacobian, at):
-    diagram, handles = build_diagram(case1, features="projected", jacobian=jacobian)
+    diagram, handles = build_diagram(
+        case1.with_overrides({"features": {"source": "projected"}, "jacobian": jacobian})
+    )
     assert handles.jacobian.at == at
     context = diagram.CreateDefaultContext()  # the arm at initial_q
     J = np.asarray(diagram.GetOutputPort("jacobian").Eval(context)).reshape(-1, 6)
@@ -172,7 +181,7 @@ def test_feature_leaving_the_image_stops_the_run(case1, tmp_path):
     cameras = [dataclasses.replace(c) for c in case1.cameras]
     cameras[0].rpy = [cameras[0].rpy[0] - 0.035, *cameras[0].rpy[1:]]
     scenario = case1.replace(cameras=cameras)
-    summary = simulate(scenario, reference="direct", output_dir=tmp_path)
+    summary = simulate(scenario, overrides=DIRECT, output_dir=tmp_path)
     assert summary.fov_exit and not summary.converged
     assert summary.sim_time_s < 1.3
     assert summary.details["stop_reason"] == "fov_exit"
@@ -184,7 +193,7 @@ def test_feature_leaving_the_image_stops_the_run(case1, tmp_path):
     assert "<html" in (tmp_path / "replay.html").read_text()[:2000].lower()
 
     # Ignoring the image bounds (the paper's convention): reported, but the run goes on.
-    summary = simulate(scenario, reference="direct", ignore_image_bounds=True, duration=2.0)
+    summary = simulate(scenario, overrides={**DIRECT, "features": UNBOUNDED}, duration=2.0)
     assert summary.fov_exit and summary.sim_time_s == pytest.approx(2.0)
     assert summary.details["stop_reason"] == "duration"
 
@@ -193,7 +202,9 @@ def test_feature_leaving_the_image_stops_the_run(case1, tmp_path):
 def test_rendered_features_see_the_leds_where_the_model_projects_them(case1, renderer, request):
     if renderer == "gl":
         request.getfixturevalue("gl_display")
-    diagram, handles = build_diagram(case1, features="rendered", renderer=renderer)
+    diagram, handles = build_diagram(
+        case1.with_overrides({"features": {"source": "rendered", "renderer": renderer}})
+    )
     assert handles.scenario.features.renderer == renderer
     assert handles.sensors is not None
     assert diagram.HasOutputPort("left_image") and diagram.HasOutputPort("right_image")
@@ -215,11 +226,17 @@ def test_rendered_features_see_the_leds_where_the_model_projects_them(case1, ren
 
 def test_build_rejects_bad_options(case1):
     with pytest.raises(DrakeIbvsError, match="jacobian"):
-        build_diagram(case1, jacobian="exact")
+        build_diagram(case1.with_overrides({"jacobian": "exact"}))
     with pytest.raises(DrakeIbvsError, match="renderer"):
-        build_diagram(case1, features="rendered", renderer="ogre")
+        build_diagram(
+            case1.with_overrides({"features": {"source": "rendered", "renderer": "ogre"}})
+        )
     with pytest.raises(DrakeIbvsError, match="rendered"):
-        build_diagram(case1, features="rendered", ignore_image_bounds=True)
+        build_diagram(
+            case1.with_overrides(
+                {"features": {"source": "rendered", "respect_image_bounds": False}}
+            )
+        )
 
 
 def _parse(argv):
@@ -322,7 +339,7 @@ def test_command_controller_options_decide_whether_direct_ibvs_leaves_the_image(
     [
         (["--gain", "12"], "gain * camera_period must be < 1"),
         (["--gain", "-1"], "gain must be > 0"),
-        (["--gain-at-goal", "-1"], "gain_at_goal must be > 0 (1/s) or 0 for a constant gain"),
+        (["--gain-at-goal", "-1"], "gain_at_goal must be > 0 (1/s), or null for a constant gain"),
         (["--gain-at-goal", "11"], "gain_at_goal * camera_period must be < 1"),
         (["--max-joint-velocity", "1", "2"], "6 positive limits"),
         (["--max-joint-velocity", "fast"], "six numbers"),
@@ -334,7 +351,7 @@ def test_command_bad_controller_options_are_clear_errors(option, message, capsys
     assert message in err and "Traceback" not in err
 
 
-@pytest.mark.parametrize("threshold, converges", [(0.0, False), (25.0, True)])
+@pytest.mark.parametrize("threshold, converges", [(None, False), (25.0, True)])
 def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
     """random-110: the Broyden J loses the planned track and the features leave the image;
     with re-exploration the controller runs the moves again (the planner holds s*(t), the
@@ -343,7 +360,7 @@ def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
     task = task.replace(
         exploration=dataclasses.replace(task.exploration, reexplore_tracking_error_px=threshold)
     )
-    summary = simulate(task, reference="planned", jacobian="broyden")
+    summary = simulate(task, overrides={"planner": {"reference": "planned"}, "jacobian": "broyden"})
     assert summary.fov_exit is not converges
     assert summary.converged is converges
     assert (summary.details["reexplorations"] > 0) is converges

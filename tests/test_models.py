@@ -1,4 +1,4 @@
-"""The PUMA-560 / gripper / work-cell models and the default cameras (drake_ibvs.diagram.robot)."""
+"""The PUMA-560 / gripper / work-cell models and the default cameras (drake_ibvs.station)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,13 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_ibvs.diagram import robot as R
+from drake_ibvs.station import robot as R
+from drake_ibvs.station.arms import PUMA560
+from drake_ibvs.station.cameras import (
+    DEFAULT_RIGS,
+    PUMA560_FIXATION_POINT,
+    PinholeCameraConfig,
+)
 
 # The paper's scenarios (Park & Chung 2003, section IV-B), rad.
 CASE1_INITIAL = [-0.3770, 0.9424, -0.8168, 0.1026, 1.9478, 0.6284]
@@ -32,6 +38,14 @@ CORKE_COM = [(0, 0, 0), (-0.3638, 0.006, 0.2275), (-0.0203, -0.0141, 0.070), (0,
 MODEL_INERTIA = [(0.35, 0.35, 0.35), (0.13, 0.524, 0.539), (0.066, 0.086, 0.021),
                  (1.8e-3, 1.3e-3, 1.8e-3), (0.3e-3, 0.4e-3, 0.3e-3), (0.15e-3, 0.15e-3, 0.04e-3)]
 
+
+
+def _led_positions(plant, context, robot) -> np.ndarray:
+    """(5, 3) world LED centres in a plant context."""
+    world = plant.world_frame()
+    return np.array(
+        [plant.CalcRelativeTransform(context, world, f).translation() for f in robot.led_frames]
+    )
 
 def _plant(time_step: float = 0.0, **kwargs) -> tuple[MultibodyPlant, R.RobotModel]:
     plant = MultibodyPlant(time_step)
@@ -55,7 +69,7 @@ def _rpy_to_matrix(rpy) -> np.ndarray:
     return rz @ ry @ rx
 
 
-def _pinhole(cam: R.CameraSpec, p_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
+def _pinhole(cam: PinholeCameraConfig, p_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
     """(u, v) pixels and depths of world points, numpy only (x right, y down, z forward)."""
     R_WC = _rpy_to_matrix(cam.rpy)  # noqa: N806
     p_C = (p_W - np.asarray(cam.xyz)) @ R_WC  # noqa: N806  (= R_WC^T (p_W - p_WC))
@@ -77,7 +91,7 @@ def _min_coplanarity_distance(points: np.ndarray) -> float:
 
 # ------------------------------------------------------------------------------------------
 def test_model_files_are_installed():
-    for name in (R.PUMA_URDF, R.GRIPPER_SDF, R.WORKCELL_SDF, "README.md"):
+    for name in (PUMA560.urdf, R.GRIPPER_SDF, R.WORKCELL_SDF, "README.md"):
         assert R.model_path(name).endswith(name)
     with pytest.raises(FileNotFoundError):
         R.model_path("no_such_model.urdf")
@@ -87,7 +101,7 @@ def test_plant_finalizes_with_gripper_and_workcell(model):
     plant, robot, _ = model
     assert plant.num_positions() == 6 and plant.num_velocities() == 6
     assert plant.num_actuators() == 6
-    assert [j.name() for j in robot.joints] == list(R.JOINT_NAMES)
+    assert [j.name() for j in robot.joints] == list(PUMA560.joint_names)
     assert robot.flange_frame.name() == "link6"
     assert robot.tool_frame.name() == "tool"
     assert [f.name() for f in robot.led_frames] == list(R.LED_NAMES)
@@ -101,12 +115,10 @@ def test_plant_finalizes_with_gripper_and_workcell(model):
         assert not plant.GetCollisionGeometriesForBody(body)
 
 
-def test_add_robot_rejects_finalized_plant_and_bad_option():
+def test_add_robot_rejects_finalized_plant():
     plant, _ = _plant(add_workcell=False)
     with pytest.raises(ValueError, match="finalized"):
         R.add_robot(plant)
-    with pytest.raises(ValueError, match="position_limits"):
-        R.add_robot(MultibodyPlant(0.0), position_limits="soft")
 
 
 def test_forward_kinematics_matches_dh(model):
@@ -115,27 +127,27 @@ def test_forward_kinematics_matches_dh(model):
     world = plant.world_frame()
     for _ in range(20):
         q = rng.uniform(-np.pi, np.pi, 6)
-        R.set_joint_positions(plant, context, robot, q)
+        plant.SetPositions(context, robot.arm, q)
         X_WF = plant.CalcRelativeTransform(context, world, robot.flange_frame)  # noqa: N806
-        np.testing.assert_allclose(X_WF.GetAsMatrix4(), R.dh_forward_kinematics(q), atol=1e-9)
+        np.testing.assert_allclose(X_WF.GetAsMatrix4(), PUMA560.forward_kinematics(q), atol=1e-9)
         for i, frame in enumerate(robot.dh_frames):
             X_WD = plant.CalcRelativeTransform(context, world, frame)  # noqa: N806
             np.testing.assert_allclose(
-                X_WD.GetAsMatrix4(), R.dh_forward_kinematics(q, n=i + 1), atol=1e-9
+                X_WD.GetAsMatrix4(), PUMA560.forward_kinematics(q, n=i + 1), atol=1e-9
             )
 
 
 def test_zero_pose_is_the_l_shape():
     # Corke's qz: upper arm horizontal along +x, forearm pointing up, wrist centre at
     # (a2 + a3, -d3, d1 + d4).
-    T = R.dh_forward_kinematics(np.zeros(6))  # noqa: N806
+    T = PUMA560.forward_kinematics(np.zeros(6))  # noqa: N806
     np.testing.assert_allclose(T[:3, 3], [0.4521, -0.15005, 0.67183 + 0.4318], atol=1e-12)
     np.testing.assert_allclose(T[:3, 2], [0, 0, 1], atol=1e-12)
 
 
 def test_masses_and_inertias(model):
     plant, robot, context = model
-    for i, name in enumerate(R.LINK_NAMES):
+    for i, name in enumerate(PUMA560.link_names):
         body = plant.GetBodyByName(name, robot.arm)
         assert body.default_mass() == pytest.approx(CORKE_MASS[i])
         M_BBo_B = body.CalcSpatialInertiaInBodyFrame(context)  # noqa: N806
@@ -158,10 +170,11 @@ def test_joint_limits_and_actuators():
     for joint in robot.joints:  # default: position limits removed for the scenarios
         assert np.all(np.isinf(joint.position_lower_limits()))
         assert np.all(np.isinf(joint.position_upper_limits()))
-    plant, robot = _plant(add_workcell=False, position_limits="puma")
+    plant, robot = _plant(add_workcell=False, keep_position_limits=True)
     lower = [j.position_lower_limits()[0] for j in robot.joints]
     upper = [j.position_upper_limits()[0] for j in robot.joints]
-    np.testing.assert_allclose(np.column_stack([lower, upper]), R.PUMA_JOINT_LIMITS, atol=1e-12)
+    limits = np.column_stack([lower, upper])
+    np.testing.assert_allclose(limits, np.asarray(PUMA560.joint_limits), atol=1e-12)
     assert not lower[4] <= CASE1_INITIAL[4] <= upper[4]  # the paper's start violates q5 limits
     efforts = [plant.GetJointActuatorByName(f"joint{i}_motor").effort_limit() for i in range(1, 7)]
     np.testing.assert_allclose(efforts, [97.6, 186.4, 89.4, 24.2, 20.1, 21.3])
@@ -175,23 +188,23 @@ def test_scenario_start_is_quiet_in_discrete_plant():
     robot = R.add_robot(plant, add_workcell=False)
     plant.Finalize()
     context = plant.CreateDefaultContext()
-    R.set_joint_positions(plant, context, robot, CASE1_INITIAL)
+    plant.SetPositions(context, robot.arm, CASE1_INITIAL)
     tau = -plant.CalcGravityGeneralizedForces(context)
     assert np.all(np.abs(tau) < [97.6, 186.4, 89.4, 24.2, 20.1, 21.3])  # holdable
     source = builder.AddSystem(ConstantVectorSource(tau))
     builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
     simulator = Simulator(builder.Build())
     plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    R.set_joint_positions(plant, plant_context, robot, CASE1_INITIAL)
+    plant.SetPositions(plant_context, robot.arm, CASE1_INITIAL)
     simulator.AdvanceTo(0.05)
     np.testing.assert_allclose(plant.GetPositions(plant_context), CASE1_INITIAL, atol=1e-6)
 
 
 def test_scenario_displacements_match_the_paper():
     # The paper: 366 mm / 71 deg (case 1) and 384 mm / 90 deg (case 2), at the flange.
-    T0 = R.dh_forward_kinematics(CASE1_INITIAL)  # noqa: N806
+    T0 = PUMA560.forward_kinematics(CASE1_INITIAL)  # noqa: N806
     for goal, dist, angle in ((CASE1_GOAL, 0.366, 71.0), (CASE2_GOAL, 0.384, 90.0)):
-        T1 = R.dh_forward_kinematics(goal)  # noqa: N806
+        T1 = PUMA560.forward_kinematics(goal)  # noqa: N806
         assert np.linalg.norm(T1[:3, 3] - T0[:3, 3]) == pytest.approx(dist, abs=1e-3)
         cos_theta = (np.trace(T0[:3, :3].T @ T1[:3, :3]) - 1) / 2
         assert np.degrees(np.arccos(cos_theta)) == pytest.approx(angle, abs=0.5)
@@ -210,9 +223,9 @@ def test_led_geometry(model):
     assert 0.070 < across < 0.090
     assert min(np.linalg.norm(a - b) for a, b in itertools.combinations(p, 2)) > 3 * R.LED_RADIUS
     # led_positions agrees with the pure-numpy model.
-    R.set_joint_positions(plant, context, robot, CASE1_GOAL)
+    plant.SetPositions(context, robot.arm, CASE1_GOAL)
     np.testing.assert_allclose(
-        R.led_positions(plant, context, robot), R.led_positions_from_q(CASE1_GOAL), atol=1e-12
+        _led_positions(plant, context, robot), R.led_positions_from_q(CASE1_GOAL), atol=1e-12
     )
 
 
@@ -297,10 +310,10 @@ def test_led_colors_match_model_and_everything_else_is_grey():
 
 
 def test_default_cameras():
-    assert [c.name for c in R.DEFAULT_CAMERAS] == ["left", "right"]
-    left, right = R.DEFAULT_CAMERAS
+    assert [c.name for c in DEFAULT_RIGS["puma560"]] == ["left", "right"]
+    left, right = DEFAULT_RIGS["puma560"]
     assert 0.3 <= np.linalg.norm(np.subtract(left.xyz, right.xyz)) <= 0.6
-    for cam in R.DEFAULT_CAMERAS:
+    for cam in DEFAULT_RIGS["puma560"]:
         assert (cam.width, cam.height) == (300, 300)
         d = cam.as_dict()
         assert set(d) == {"name", "width", "height", "focal_length_px", "xyz", "rpy"}
@@ -309,16 +322,16 @@ def test_default_cameras():
         )
         # The optical axis passes within 1 cm of the fixation point.
         z = _rpy_to_matrix(cam.rpy)[:, 2]
-        w = np.subtract(R.DEFAULT_FIXATION_POINT, cam.xyz)
+        w = np.subtract(PUMA560_FIXATION_POINT, cam.xyz)
         assert np.linalg.norm(w - (w @ z) * z) < 0.01
 
 
 @pytest.mark.parametrize("pose", sorted(SCENARIO_POSES))
 def test_leds_in_view_of_both_cameras(model, pose):
     plant, robot, context = model
-    R.set_joint_positions(plant, context, robot, SCENARIO_POSES[pose])
-    p_W = R.led_positions(plant, context, robot)  # noqa: N806
-    for cam in R.DEFAULT_CAMERAS:
+    plant.SetPositions(context, robot.arm, SCENARIO_POSES[pose])
+    p_W = _led_positions(plant, context, robot)  # noqa: N806
+    for cam in DEFAULT_RIGS["puma560"]:
         uv, depth = _pinhole(cam, p_W)
         np.testing.assert_allclose(uv, cam.project(p_W), atol=1e-9)
         assert np.all(depth > 0.5)
@@ -354,12 +367,12 @@ def test_leds_unoccluded_in_rendered_images():
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
     for pose in ("case1_initial", "case1_goal", "case2_goal"):
-        R.set_joint_positions(plant, plant_context, robot, SCENARIO_POSES[pose])
+        plant.SetPositions(plant_context, robot.arm, SCENARIO_POSES[pose])
         query = scene_graph.get_query_output_port().Eval(
             scene_graph.GetMyContextFromRoot(context)
         )
-        p_W = R.led_positions(plant, plant_context, robot)  # noqa: N806
-        for cam in R.DEFAULT_CAMERAS:
+        p_W = _led_positions(plant, plant_context, robot)  # noqa: N806
+        for cam in DEFAULT_RIGS["puma560"]:
             core = RenderCameraCore(
                 "vtk", CameraInfo(cam.width, cam.height, cam.K()), ClippingRange(0.05, 10.0),
                 RigidTransform(),

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_ibvs.diagram.builder import build_diagram, scenario_cameras
-from drake_ibvs.diagram.robot import dh_forward_kinematics, led_positions_from_q
+from drake_ibvs.diagram.builder import build_diagram
 from drake_ibvs.diagram.tasks import TaskSampling, random_task
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.arms import PUMA560
+from drake_ibvs.station.cameras import rig_cameras
+from drake_ibvs.station.robot import led_positions_from_q
 from drake_ibvs.vision.pinhole import stereo_measurement
 
 
@@ -23,14 +25,14 @@ def test_a_task_is_reproducible_and_meets_its_constraints() -> None:
 
     leds0, leds1 = led_positions_from_q(task.initial_q), led_positions_from_q(task.goal_q)
     assert np.linalg.norm(leds0.mean(axis=0) - leds1.mean(axis=0)) >= sampling.min_distance_m
-    R0 = dh_forward_kinematics(task.initial_q)[:3, :3]
-    R1 = dh_forward_kinematics(task.goal_q)[:3, :3]
+    R0 = PUMA560.forward_kinematics(task.initial_q)[:3, :3]
+    R1 = PUMA560.forward_kinematics(task.goal_q)[:3, :3]
     angle = np.degrees(np.arccos(np.clip((np.trace(R0.T @ R1) - 1.0) / 2.0, -1.0, 1.0)))
     assert angle >= sampling.min_rotation_deg
     assert min(abs(task.initial_q[4]), abs(task.goal_q[4])) >= np.radians(
         sampling.min_wrist_bend_deg
     )
-    cameras = scenario_cameras(task)
+    cameras = rig_cameras(task.robot, task.cameras)
     for leds in (leds0, leds1):
         s, visible = stereo_measurement(cameras, leds, 0.0, None, round_to_pixels=False)
         assert np.all(visible == 1.0)

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_ibvs.diagram import robot as R
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station import robot as R
+from drake_ibvs.station.cameras import DEFAULT_RIGS
 from drake_ibvs.systems.true_image_jacobian import TrueImageJacobian
 from drake_ibvs.vision.pinhole import PinholeCamera
 
@@ -21,7 +22,7 @@ def parts():
     plant.Finalize()
     cams = [
         PinholeCamera.from_pose(c.width, c.height, c.focal_length_px, c.xyz, c.rpy)
-        for c in R.DEFAULT_CAMERAS
+        for c in DEFAULT_RIGS["puma560"]
     ]
     return plant, robot, cams
 

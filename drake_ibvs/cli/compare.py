@@ -12,8 +12,8 @@ import json
 import sys
 from pathlib import Path
 
-from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.config import FEATURE_SOURCES, RENDERERS
 
 __all__ = ["add_arguments", "run"]
 

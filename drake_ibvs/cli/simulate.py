@@ -9,12 +9,13 @@ stderr and returns 2, without a traceback.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
-from drake_ibvs.diagram.scenario import RENDERERS, TRUE_JACOBIANS, Scenario
+from drake_ibvs.control.modes import JACOBIANS, REFERENCES
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.arms import ARMS
+from drake_ibvs.station.config import FEATURE_SOURCES, RENDERERS
 
 __all__ = ["add_arguments", "run"]
 
@@ -24,20 +25,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario",
         metavar="SCENARIO",
-        help="built-in scenario name (paper-case1, paper-case2), random-N (random task N: "
-        "paper-case1 with another initial and goal pose, drake_ibvs.diagram.tasks) or a "
-        "scenario YAML path",
+        help="built-in scenario name (paper-case1, paper-case2, ur5e-case1), random-N (random "
+        "task N of the --robot's family: its built-in case with another initial and goal pose, "
+        "drake_ibvs.diagram.tasks) or a scenario YAML path",
+    )
+    parser.add_argument(
+        "--scenario-text",
+        default=None,
+        metavar="YAML",
+        help="scenario overrides as YAML, loaded over the scenario, e.g. "
+        "'{controller: {gain: 2}, features: {noise_px: 1}}'; the flags below are shorthands "
+        "for such overrides and are applied after it",
+    )
+    parser.add_argument(
+        "--robot",
+        choices=sorted(ARMS),
+        default="puma560",
+        help="the arm of random-N tasks (default: puma560)",
     )
     parser.add_argument(
         "--reference",
-        choices=("planned", "direct"),
+        choices=REFERENCES,
         default=None,
         help="planned: the paper's image trajectories; direct: s* = goal image (plain IBVS) "
         "(default: the scenario's)",
     )
     parser.add_argument(
         "--jacobian",
-        choices=("broyden", "rls", *TRUE_JACOBIANS),
+        choices=JACOBIANS,
         default=None,
         help="on-line estimate (broyden, rls) or a ground-truth baseline: J at the current q "
         "(true), at the goal, constant (true-desired: conventional IBVS), or their mean "
@@ -45,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--features",
-        choices=("rendered", "projected"),
+        choices=FEATURE_SOURCES,
         default=None,
         help="rendered: RgbdSensor images + blob extraction; projected: the paper's pinhole "
         "model with rounding and noise (default: the scenario's)",
@@ -131,9 +146,8 @@ def _run(args: argparse.Namespace) -> int:
     from drake_ibvs.diagram.simulate import simulate
     from drake_ibvs.diagram.tasks import load_task
 
-    scenario = _with_controller_options(
-        load_task(args.scenario), args.gain, args.max_joint_velocity, args.gain_at_goal
-    )
+    scenario = load_task(args.scenario, robot=args.robot)
+    scenario = scenario.with_overrides(args.scenario_text).with_overrides(shorthand_overrides(args))
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import Meshcat
@@ -142,13 +156,6 @@ def _run(args: argparse.Namespace) -> int:
         print(f"Meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
     summary = simulate(
         scenario,
-        features=args.features,
-        renderer=args.renderer,
-        reference=args.reference,
-        jacobian=args.jacobian,
-        seed=args.seed,
-        noise_px=args.noise,
-        ignore_image_bounds=args.ignore_image_bounds,
         duration=args.duration,
         output_dir=args.output_dir,
         meshcat=meshcat,
@@ -188,29 +195,39 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _with_controller_options(
-    scenario: Scenario,
-    gain: float | None,
-    max_joint_velocity: list[str] | None,
-    gain_at_goal: float | None = None,
-) -> Scenario:
-    """``scenario`` with the ``--gain``, ``--gain-at-goal`` and ``--max-joint-velocity``
-    overrides applied."""
-    controller = dataclasses.replace(scenario.controller)
-    if gain is not None:
-        controller.gain = gain
-    if gain_at_goal is not None:
-        controller.gain_at_goal = gain_at_goal
-    if max_joint_velocity is not None:
-        if [v.lower() for v in max_joint_velocity] == ["none"]:
-            controller.max_joint_velocity = []
-        else:
-            try:
-                limits = [float(v) for v in max_joint_velocity]
-            except ValueError:
-                raise DrakeIbvsError(
-                    f"--max-joint-velocity takes six numbers (rad/s), one, or 'none'; got "
-                    f"{' '.join(max_joint_velocity)}."
-                ) from None
-            controller.max_joint_velocity = limits  # one value: every joint (validated)
-    return scenario.replace(controller=controller).validate()
+def shorthand_overrides(args: argparse.Namespace) -> dict:
+    """The scenario overrides (``Scenario.with_overrides``) that the shorthand flags stand for."""
+    overrides: dict = {}
+
+    def put(section: str | None, key: str, value: object) -> None:
+        if value is not None:
+            (overrides.setdefault(section, {}) if section else overrides)[key] = value
+
+    put("planner", "reference", args.reference)
+    put(None, "jacobian", args.jacobian)
+    put("features", "source", args.features)
+    put("features", "renderer", args.renderer)
+    put("features", "seed", args.seed)
+    put("features", "noise_px", args.noise)
+    if args.ignore_image_bounds:
+        put("features", "respect_image_bounds", False)
+    put("controller", "gain", args.gain)
+    controller = overrides.setdefault("controller", {})
+    if args.gain_at_goal is not None:  # 0: a constant gain
+        controller["gain_at_goal"] = args.gain_at_goal or None
+    if args.max_joint_velocity is not None:
+        controller["max_joint_velocity"] = _joint_velocity_limits(args.max_joint_velocity)
+    return overrides
+
+
+def _joint_velocity_limits(values: list[str]) -> list[float] | None:
+    """``--max-joint-velocity``: six numbers, one for all joints, or 'none'."""
+    if [v.lower() for v in values] == ["none"]:
+        return None
+    try:
+        return [float(v) for v in values]
+    except ValueError:
+        raise DrakeIbvsError(
+            f"--max-joint-velocity takes six numbers (rad/s), one, or 'none'; got "
+            f"{' '.join(values)}."
+        ) from None

@@ -31,8 +31,10 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS, TRUE_JACOBIANS, Scenario
+from drake_ibvs.control.modes import JACOBIANS, REFERENCES
+from drake_ibvs.diagram.scenario import Scenario
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.config import FEATURE_SOURCES, RENDERERS
 
 __all__ = [
     "CONTROLLERS",
@@ -46,8 +48,6 @@ __all__ = [
     "write_report",
 ]
 
-REFERENCES = ("planned", "direct")
-JACOBIANS = ("broyden", "rls", *TRUE_JACOBIANS)
 #: The usual line-up: the paper's method with each estimator, the same plans with the exact J
 #: (what the estimate costs), plain IBVS with the estimate, with the exact J at the current q
 #: and with the goal's J held constant (conventional IBVS).
@@ -106,6 +106,13 @@ class RunSpec:
     features: str | None = None
     renderer: str | None = None
 
+    def overrides(self) -> dict[str, Any]:
+        """The scenario overrides of this run (``Scenario.with_overrides``)."""
+        reference, jacobian = parse_controller(self.controller)
+        features = {"seed": self.seed, "source": self.features, "renderer": self.renderer}
+        features = {key: value for key, value in features.items() if value is not None}
+        return {"planner": {"reference": reference}, "jacobian": jacobian, "features": features}
+
 
 def run_one(spec: RunSpec, scenario: Scenario | None = None) -> dict[str, Any]:
     """Simulate one run; returns its row (the spec, then ``summary`` and the details of
@@ -119,19 +126,12 @@ def run_one(spec: RunSpec, scenario: Scenario | None = None) -> dict[str, Any]:
     from drake_ibvs.diagram.tasks import load_task
 
     row: dict[str, Any] = dataclasses.asdict(spec)
-    reference, jacobian = parse_controller(spec.controller)
+    parse_controller(spec.controller)
     try:
         if scenario is None:
             scenario = load_task(spec.task)
         row["seed"] = scenario.features.seed if spec.seed is None else spec.seed
-        summary = simulate(
-            scenario,
-            reference=reference,
-            jacobian=jacobian,
-            seed=spec.seed,
-            features=spec.features,
-            renderer=spec.renderer,
-        )
+        summary = simulate(scenario, overrides=spec.overrides())
     except Exception as error:  # noqa: BLE001 - a failed run is a result, with its reason
         row["error"] = str(error) if isinstance(error, DrakeIbvsError) else repr(error)
         return row

@@ -1,25 +1,12 @@
 """Run one servoing task: build the diagram, simulate, judge and (optionally) write the results.
 
-The Simulator advances one camera period at a time; between periods a monitor (plain Python,
-outside the diagram, so the loop pays for it once per period, not once per plant step) checks
-
-* **field of view**: the true projections of the LED centres (ground truth, the simulator's
-  own judgement, never fed back) must lie in both images. When one leaves, the run stops as
-  failed with ``fov_exit`` true — unless the image bounds are ignored (the paper's simulation
-  convention), in which case ``fov_exit`` still reports that it happened and the run goes on;
-* **convergence**, once the reference has reached the goal (the end of the planned trajectory;
-  for the "direct" reference, the servo start): over the last ``convergence_hold_time``
-  seconds, every measured RMS image error |s - s_goal| is below
-  ``convergence_tolerance_px`` and the mean joint speed |q(t) - q(t - hold)| / hold of every
-  joint is below ``convergence_joint_speed``. The *mean* speed over the window, because the
-  instantaneous speed at rest carries the servo's response to the pixel noise (with the
-  paper's U[-3, 3] px, 0.05-0.2 rad/s on the wrist even with the exact Jacobian) while the
-  arm stays put.
+The Simulator advances one camera period at a time; between periods the
+:class:`~drake_ibvs.diagram.monitor.Monitor` checks the field of view and convergence.
 
 Summary keys (exactly): ``converged``, ``fov_exit``, ``final_image_error_px`` (RMS of the last
 measured s - s_goal over the coordinates seen), ``final_joint_error_rad`` (max |q - q_goal| at
 the end), ``max_path_deviation_mm`` (distance of the knot LED from the straight segment between
-its initial and goal positions, max over the logged samples from the servo start on — the
+its initial and goal positions, max over the logged samples from the servo start on; the
 exploration wiggles before it are not part of the path; computed from the model after the run,
 for analysis only), ``sim_time_s``, ``wall_time_s`` (the simulation loop, build excluded).
 """
@@ -29,20 +16,21 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
-from collections import deque
 from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.systems.analysis import Simulator
 
-from drake_ibvs.analysis import metrics, plots
+from drake_ibvs.analysis import metrics
 from drake_ibvs.diagram.builder import DiagramHandles, build_diagram
+from drake_ibvs.diagram.logging import read_logs
 from drake_ibvs.diagram.meshcat_drawing import draw_knot_paths
-from drake_ibvs.diagram.robot import LED_COLORS
-from drake_ibvs.diagram.scenario import Scenario, dump_scenario, load_scenario
+from drake_ibvs.diagram.monitor import Monitor
+from drake_ibvs.diagram.outputs import write_outputs
+from drake_ibvs.diagram.scenario import Scenario, load_scenario
 from drake_ibvs.errors import DrakeIbvsError
-from drake_ibvs.vision.pinhole import CameraRig
+from drake_ibvs.station.robot import FramePositions
 
 __all__ = ["SUMMARY_KEYS", "SimulationLogs", "SimulationSummary", "simulate"]
 
@@ -119,81 +107,12 @@ class SimulationSummary:
         return json.dumps(self.to_dict(), indent=2)
 
 
-class _Monitor:
-    """Field-of-view and convergence checks between camera periods (module docstring)."""
-
-    def __init__(self, handles: DiagramHandles, context) -> None:
-        self._h = handles
-        sc = handles.scenario
-        self._plant_context = handles.plant.GetMyContextFromRoot(context)
-        self._features_context = handles.features.GetMyContextFromRoot(context)
-        self._planner_context = handles.planner.GetMyContextFromRoot(context)
-        self._features_port = handles.features.GetOutputPort("features")
-        self._body = handles.plant.get_body(handles.robot.led_frames[0].body().index())
-        self._p_BL = np.array(
-            [f.GetFixedPoseInBodyFrame().translation() for f in handles.robot.led_frames]
-        )
-        self._rig = CameraRig(handles.cameras)
-        self._tolerance = sc.simulation.convergence_tolerance_px
-        self._speed = sc.simulation.convergence_joint_speed
-        self._hold = sc.simulation.convergence_hold_time
-        self._window: deque[tuple[float, float, np.ndarray]] = deque()
-        self.fov_exit = False
-        self.fov_exit_time: float | None = None
-
-    def leds_in_view(self) -> bool:
-        """Whether every true LED projection is in both images now."""
-        X_WB = self._h.plant.EvalBodyPoseInWorld(self._plant_context, self._body).GetAsMatrix4()
-        uv, _ = self._rig.project(self._p_BL @ X_WB[:3, :3].T + X_WB[:3, 3])
-        return bool(self._rig.in_image(uv).all())
-
-    def check(self, t: float) -> bool:
-        """Update the checks at time t; True when the run should stop."""
-        h = self._h
-        if not self.leds_in_view():
-            if not self.fov_exit:
-                self.fov_exit, self.fov_exit_time = True, t
-            if h.scenario.features.respect_image_bounds:
-                return True
-        t0 = h.planner.get_plan_start_time(self._planner_context)
-        if t0 is None:
-            return False
-        trajectory = h.planner.get_trajectory(self._planner_context)
-        if trajectory is not None:
-            if h.planner.get_trajectory_time(self._planner_context) < trajectory.t_end - 1e-9:
-                return False  # the reference is not at the goal yet
-        s = self._features_port.Eval(self._features_context)
-        error = metrics.image_error_rms(s, h.goal_features) if np.all(np.isfinite(s)) else np.inf
-        q = h.plant.GetPositions(self._plant_context, h.robot.arm).copy()
-        self._window.append((t, error, q))
-        while self._window and self._window[0][0] < t - self._hold - 1e-9:
-            self._window.popleft()
-        t_first, _, q_first = self._window[0]
-        if t - t_first < self._hold - 1e-9:
-            return False
-        errors_ok = all(e < self._tolerance for _, e, _ in self._window)
-        speed = np.max(np.abs(q - q_first)) / max(t - t_first, 1e-9)
-        return bool(errors_ok and speed < self._speed)
-
-
 def _logs(handles: DiagramHandles, context) -> SimulationLogs:
     """Read the loggers and compute the knot-LED path from the model (analysis only)."""
-    data = {}
-    times = None
-    for name in ("features", "reference", "q"):
-        log = handles.loggers[name].FindLog(context)
-        data[name] = log.data().T.copy()
-        times = log.sample_times().copy()
+    times, data = read_logs(handles.loggers, context)
     planner_context = handles.planner.GetMyContextFromRoot(context)
     trajectory = handles.planner.get_trajectory(planner_context)
-    plant, robot = handles.plant, handles.robot
-    knot_frame = robot.led_frames[handles.scenario.planner.knot_index]
-    scratch = plant.CreateDefaultContext()
-    world = plant.world_frame()
-    knots = np.empty((len(times), 3))
-    for k, q in enumerate(data["q"]):
-        plant.SetPositions(scratch, robot.arm, q)
-        knots[k] = plant.CalcRelativeTransform(scratch, world, knot_frame).translation()
+    knot_frame = handles.robot.led_frames[handles.scenario.planner.knot_index]
     return SimulationLogs(
         times=times,
         features=data["features"],
@@ -201,33 +120,15 @@ def _logs(handles: DiagramHandles, context) -> SimulationLogs:
         q=data["q"],
         goal_features=handles.goal_features.copy(),
         planned_path=None if trajectory is None else trajectory.samples,
-        knot_positions=knots,
+        knot_positions=FramePositions(handles.plant, handles.robot).path(data["q"], knot_frame),
         servo_start=handles.planner.get_plan_start_time(planner_context),
     )
-
-
-def _knot_endpoints(handles: DiagramHandles) -> tuple[np.ndarray, np.ndarray]:
-    """World knot-LED positions at initial_q and goal_q (m)."""
-    plant, robot = handles.plant, handles.robot
-    frame = robot.led_frames[handles.scenario.planner.knot_index]
-    scratch = plant.CreateDefaultContext()
-    out = []
-    for q in (handles.initial_q, handles.goal_q):
-        plant.SetPositions(scratch, robot.arm, q)
-        out.append(plant.CalcRelativeTransform(scratch, plant.world_frame(), frame).translation())
-    return out[0], out[1]
 
 
 def simulate(
     scenario: Scenario | str | Path,
     *,
-    features: str | None = None,
-    renderer: str | None = None,
-    reference: str | None = None,
-    jacobian: str | None = None,
-    seed: int | None = None,
-    noise_px: float | None = None,
-    ignore_image_bounds: bool = False,
+    overrides: str | dict | None = None,
     duration: float | None = None,
     output_dir: str | Path | None = None,
     meshcat: Meshcat | None = None,
@@ -237,9 +138,8 @@ def simulate(
 
     Args:
         scenario: a :class:`Scenario`, a built-in name or a YAML path.
-        features, renderer, reference, jacobian, seed, noise_px, ignore_image_bounds: build
-            options
-            (:func:`drake_ibvs.diagram.builder.build_diagram`; None = the scenario's).
+        overrides: scenario overrides, YAML text or a dict (:meth:`Scenario.with_overrides`),
+            e.g. ``{"planner": {"reference": "direct"}, "jacobian": "true"}``.
         duration: simulated time limit (s), overriding the scenario's.
         output_dir: write summary.json, details.json, image_tracks_left/right.png,
             image_error.png, joint_errors.png and replay.html (Meshcat ``StaticHtml``) there.
@@ -252,32 +152,20 @@ def simulate(
         The summary (module docstring); ``details`` and ``logs`` carry more.
 
     Raises:
-        DrakeIbvsError: a bad scenario or option, or a planner failure during the run.
+        DrakeIbvsError: a bad scenario or option, an output folder that cannot be written, or
+            a planner failure during the run.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    scenario = scenario.with_overrides(overrides)
     if duration is not None:
         if not (np.isfinite(duration) and duration > 0):
             raise DrakeIbvsError(f"--duration must be > 0 s, got {duration}.")
-        scenario = scenario.replace(
-            simulation=dataclasses.replace(scenario.simulation, duration=float(duration))
-        )
-    output = None if output_dir is None else Path(output_dir)
-    if output is not None:
-        output.mkdir(parents=True, exist_ok=True)
-        if meshcat is None:
-            meshcat = Meshcat()
-    diagram, handles = build_diagram(
-        scenario,
-        features=features,
-        renderer=renderer,
-        reference=reference,
-        jacobian=jacobian,
-        seed=seed,
-        noise_px=noise_px,
-        ignore_image_bounds=ignore_image_bounds,
-        meshcat=meshcat,
-    )
+        scenario = scenario.with_overrides({"simulation": {"duration": float(duration)}})
+    output = None if output_dir is None else _output_folder(Path(output_dir))
+    if output is not None and meshcat is None:
+        meshcat = Meshcat()
+    diagram, handles = build_diagram(scenario, meshcat=meshcat)
     sc = handles.scenario
     simulator = Simulator(diagram)
     simulator.set_target_realtime_rate(max(float(realtime_rate), 0.0))
@@ -285,7 +173,7 @@ def simulate(
     simulator.Initialize()
     if handles.visualizer is not None:
         handles.visualizer.StartRecording()
-    monitor = _Monitor(handles, context)
+    monitor = Monitor(handles, context)
     period = sc.camera_period
     end = sc.simulation.duration
     steps = int(np.ceil(end / period - 1e-9))
@@ -298,9 +186,6 @@ def simulate(
             stopped = True
             break
     wall = time.perf_counter() - wall
-    if handles.visualizer is not None:
-        handles.visualizer.StopRecording()
-        handles.visualizer.PublishRecording()
 
     plant_context = handles.plant.GetMyContextFromRoot(context)
     s_end = handles.features.GetOutputPort("features").Eval(
@@ -308,14 +193,16 @@ def simulate(
     )
     q_end = handles.plant.GetPositions(plant_context, handles.robot.arm)
     logs = _logs(handles, context)
-    start, goal = _knot_endpoints(handles)
+    start, goal = FramePositions(handles.plant, handles.robot).path(
+        np.array([handles.initial_q, handles.goal_q]),
+        handles.robot.led_frames[sc.planner.knot_index],
+    )
     deviation = np.nan
+    path = None
     if logs.servo_start is not None:
-        servo = logs.times >= logs.servo_start - 1e-9
-        if servo.any():
-            deviation = 1000.0 * float(
-                np.max(metrics.segment_distance(logs.knot_positions[servo], start, goal))
-            )
+        path = logs.knot_positions[logs.times >= logs.servo_start - 1e-9]
+        if len(path):
+            deviation = 1000.0 * float(np.max(metrics.segment_distance(path, start, goal)))
     summary = SimulationSummary(
         converged=bool(converged),
         fov_exit=bool(monitor.fov_exit),
@@ -328,16 +215,33 @@ def simulate(
     )
     summary.details = _details(handles, context, monitor, stopped, converged)
     if meshcat is not None:
-        path = None
-        if logs.servo_start is not None:
-            path = logs.knot_positions[logs.times >= logs.servo_start - 1e-9]
+        if handles.visualizer is not None:
+            handles.visualizer.StopRecording()
         draw_knot_paths(meshcat, path, start, goal)
+        if handles.visualizer is not None:
+            handles.visualizer.PublishRecording()
     if output is not None:
         write_outputs(output, summary, handles, meshcat)
     return summary
 
 
-def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool, converged: bool):
+def _output_folder(path: Path) -> Path:
+    """``path`` as a folder the run can write into (made if needed), checked before the run."""
+    if path.exists() and not path.is_dir():
+        raise DrakeIbvsError(f"--output-dir {path} exists and is not a folder.")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".drake_ibvs_write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as error:
+        raise DrakeIbvsError(f"--output-dir {path} cannot be written: {error.strerror}.") from None
+    return path
+
+
+def _details(
+    handles: DiagramHandles, context, monitor: Monitor, stopped: bool, converged: bool
+) -> dict:
     """Facts about the run beyond the summary (JSON-ready)."""
     sc = handles.scenario
     planner_context = handles.planner.GetMyContextFromRoot(context)
@@ -351,6 +255,7 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
         reason = "duration"
     details = {
         "scenario": sc.name,
+        "robot": sc.robot,
         "features": sc.features.source,
         "renderer": sc.features.renderer if sc.features.source == "rendered" else None,
         "reference": sc.planner.reference,
@@ -359,9 +264,9 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
         "seed": sc.features.seed,
         "respect_image_bounds": sc.features.respect_image_bounds,
         "gain": sc.controller.gain,
-        "gain_at_goal": sc.controller.gain_at_goal or None,
+        "gain_at_goal": sc.controller.gain_at_goal,
         "gain_error_scale_px": sc.controller.gain_error_scale_px,
-        "max_joint_velocity": list(sc.controller.max_joint_velocity) or None,
+        "max_joint_velocity": sc.controller.max_joint_velocity,
         "stop_reason": reason,
         "fov_exit_time_s": monitor.fov_exit_time,
         "servo_start_s": handles.planner.get_plan_start_time(planner_context),
@@ -370,17 +275,12 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
             handles.controller.GetMyContextFromRoot(context)
         ),
     }
-    # The tool pose reached (ground truth, for analysis): the PUMA has several joint vectors
-    # for one gripper pose, so final_joint_error_rad alone can miss a reached goal.
+    # The tool pose reached (ground truth, for analysis): an arm has several joint vectors for
+    # one gripper pose, so final_joint_error_rad alone can miss a reached goal.
     plant, robot = handles.plant, handles.robot
     final_q = plant.GetPositions(plant.GetMyContextFromRoot(context), robot.arm)
-    scratch = plant.CreateDefaultContext()
-    tool_poses = []
-    for q in (final_q, handles.goal_q):
-        plant.SetPositions(scratch, robot.arm, q)
-        tool_poses.append(
-            plant.CalcRelativeTransform(scratch, plant.world_frame(), robot.tool_frame)
-        )
+    kinematics = FramePositions(plant, robot)
+    tool_poses = [kinematics.poses(q, [robot.tool_frame])[0] for q in (final_q, handles.goal_q)]
     distance, angle = metrics.pose_error(*(X.GetAsMatrix4() for X in tool_poses))
     details.update(
         final_q=[float(v) for v in final_q],
@@ -398,48 +298,3 @@ def _details(handles: DiagramHandles, context, monitor: _Monitor, stopped: bool,
     if trajectory is not None:
         details["trajectory_duration_s"] = trajectory.duration
     return details
-
-
-def write_outputs(
-    output: Path, summary: SimulationSummary, handles: DiagramHandles, meshcat: Meshcat | None
-) -> None:
-    """summary.json, details.json (with the scenario), the plots and the Meshcat replay."""
-    output.mkdir(parents=True, exist_ok=True)
-    (output / "summary.json").write_text(summary.to_json() + "\n")
-    details = dict(summary.details, scenario_yaml=dump_scenario(handles.scenario))
-    (output / "details.json").write_text(json.dumps(details, indent=2) + "\n")
-    logs = summary.logs
-    assert logs is not None
-    m = handles.num_points
-    executed = metrics.split_stereo(logs.features)
-    goal = metrics.split_stereo(logs.goal_features)
-    planned = None if logs.planned_path is None else metrics.split_stereo(logs.planned_path)
-    label = (
-        f"{handles.scenario.name}: {handles.scenario.planner.reference}, "
-        f"{handles.scenario.jacobian} J"
-    )
-    for c, cam in enumerate(handles.cameras):
-        name = ("left", "right")[c]
-        plots.plot_image_tracks(
-            output / f"image_tracks_{name}.png",
-            executed[:, c],
-            goal[c],
-            cam.width,
-            cam.height,
-            planned=None if planned is None else planned[:, c],
-            colors=LED_COLORS[:m],
-            title=f"{label} — {name} camera",
-        )
-    plots.plot_image_error(
-        output / "image_error.png",
-        logs.times,
-        metrics.image_error_rms(logs.features, logs.goal_features),
-        tolerance_px=handles.scenario.simulation.convergence_tolerance_px,
-        servo_start_s=logs.servo_start,
-        title=label,
-    )
-    plots.plot_joint_errors(
-        output / "joint_errors.png", logs.times, logs.q, handles.goal_q, title=label
-    )
-    if meshcat is not None:
-        (output / "replay.html").write_text(meshcat.StaticHtml())

@@ -34,19 +34,21 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from drake_ibvs.analysis.metrics import pose_error
-from drake_ibvs.diagram.builder import scenario_cameras
-from drake_ibvs.diagram.robot import (
-    LED_POSITIONS_GRIPPER,
-    dh_forward_kinematics,
-    led_positions_from_q,
-)
 from drake_ibvs.diagram.scenario import Scenario, load_scenario
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.arms import arm_named
+from drake_ibvs.station.cameras import rig_cameras
+from drake_ibvs.station.robot import LED_POSITIONS_GRIPPER, led_positions_from_q
 from drake_ibvs.vision.pinhole import CameraRig
 
 __all__ = ["TaskSampling", "load_task", "random_task", "task_names"]
 
-_PAPER_CASES = ("paper-case1", "paper-case2")
+#: Per arm, the built-in scenarios whose poses centre the draws: the first one's initial pose
+#: and every one's goal pose; the first is the default base of the task.
+TASK_FAMILIES: dict[str, tuple[str, ...]] = {
+    "puma560": ("paper-case1", "paper-case2"),
+    "ur5e": ("ur5e-case1",),
+}
 
 
 @dataclass(frozen=True)
@@ -108,10 +110,19 @@ def _straight_path(
 
 
 @functools.cache
-def _paper_poses() -> tuple[np.ndarray, ...]:
-    """(3, 6): the paper's initial pose and its two goal poses, the centres of the draws."""
-    case1, case2 = (load_scenario(name) for name in _PAPER_CASES)
-    return tuple(np.asarray(q, dtype=float) for q in (case1.initial_q, case1.goal_q, case2.goal_q))
+def _centre_poses(robot: str) -> tuple[np.ndarray, ...]:
+    """(1 + G, 6): the family's initial pose and its G goal poses, the centres of the draws."""
+    cases = [load_scenario(name) for name in _family(robot)]
+    poses = (cases[0].initial_q, *(case.goal_q for case in cases))
+    return tuple(np.asarray(q, dtype=float) for q in poses)
+
+
+def _family(robot: str) -> tuple[str, ...]:
+    if robot not in TASK_FAMILIES:
+        raise DrakeIbvsError(
+            f"random tasks exist for the robots {sorted(TASK_FAMILIES)}, not {robot!r}."
+        )
+    return TASK_FAMILIES[robot]
 
 
 def random_task(
@@ -133,22 +144,23 @@ def random_task(
     """
     if not isinstance(seed, int | np.integer) or seed < 0:
         raise DrakeIbvsError(f"random_task: seed must be a non-negative integer, got {seed!r}.")
-    base = load_scenario("paper-case1") if base is None else base
+    base = load_scenario(_family("puma560")[0]) if base is None else base
     rng = np.random.default_rng([int(seed), 20031])
-    rig = CameraRig(scenario_cameras(base))
-    centres = _paper_poses()
+    rig = CameraRig(rig_cameras(base.robot, base.cameras))
+    centres = _centre_poses(base.robot)
+    arm = arm_named(base.robot)
     amplitude = base.exploration.amplitude_rad
     knot = base.planner.knot_index
     fractions = np.linspace(0.0, 1.0, sampling.path_samples)
     spread = sampling.joint_spread_rad
     for _ in range(sampling.max_tries):
         q0 = centres[0] + rng.uniform(-spread, spread, 6)
-        q1 = centres[1 + rng.integers(2)] + rng.uniform(-spread, spread, 6)
+        q1 = centres[1 + rng.integers(len(centres) - 1)] + rng.uniform(-spread, spread, 6)
         if min(abs(q0[4]), abs(q1[4])) < np.radians(sampling.min_wrist_bend_deg):
             continue
-        leds0, leds1 = led_positions_from_q(q0), led_positions_from_q(q1)
+        leds0, leds1 = led_positions_from_q(q0, arm), led_positions_from_q(q1, arm)
         distance = np.linalg.norm(leds0.mean(axis=0) - leds1.mean(axis=0))
-        T0, T1 = dh_forward_kinematics(q0), dh_forward_kinematics(q1)
+        T0, T1 = arm.forward_kinematics(q0), arm.forward_kinematics(q1)
         angle = np.degrees(pose_error(T0, T1)[1])
         if distance < sampling.min_distance_m or angle < sampling.min_rotation_deg:
             continue
@@ -156,14 +168,15 @@ def random_task(
         if not _in_view(rig, path, sampling.margin_px):
             continue
         explored = [
-            led_positions_from_q(q0 + sign * amplitude * np.eye(6)[j])
+            led_positions_from_q(q0 + sign * amplitude * np.eye(6)[j], arm)
             for j in range(6)
             for sign in (1.0, -1.0)
         ]
         if not _in_view(rig, np.stack(explored), sampling.margin_px):
             continue
+        prefix = "random" if base.robot == "puma560" else f"{base.robot}-random"
         return base.replace(
-            name=f"random-{int(seed)}",
+            name=f"{prefix}-{int(seed)}",
             description=(
                 f"random task {int(seed)}: the gripper moves {1000 * distance:.0f} mm and "
                 f"turns {angle:.0f} deg"
@@ -192,10 +205,11 @@ def _is_random_name(name: str) -> bool:
     )
 
 
-def load_task(name: str) -> Scenario:
-    """A built-in scenario (``paper-case1``), a random task ``random-N`` (:func:`random_task`)
-    or a scenario YAML file (as :func:`~drake_ibvs.diagram.scenario.load_scenario`; a file
-    named like a random task is read as the file).
+def load_task(name: str, robot: str = "puma560") -> Scenario:
+    """A built-in scenario (``paper-case1``), a random task ``random-N`` (:func:`random_task`
+    on ``robot``'s task family) or a scenario YAML file (as
+    :func:`~drake_ibvs.diagram.scenario.load_scenario`; a file named like a random task is
+    read as the file).
 
     Raises:
         DrakeIbvsError: an unknown name, a malformed ``random-N`` or a bad YAML file.
@@ -207,7 +221,7 @@ def load_task(name: str) -> Scenario:
                 f"scenario {name!r}: a random task is random-N, N a seed >= 0 without leading "
                 "zeros (drake-ibvs compare also takes ranges random-A:B)."
             )
-        return random_task(int(match.group(1)))
+        return random_task(int(match.group(1)), load_scenario(_family(robot)[0]))
     return load_scenario(name)
 
 

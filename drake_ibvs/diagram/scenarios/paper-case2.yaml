@@ -9,10 +9,11 @@
 # points.
 name: paper-case2
 description: "Park & Chung 2003 Case 2 (Fig. 8): plain IBVS does not converge"
+robot: puma560
 initial_q: [-0.3770, 0.9424, -0.8168, 0.1026, 1.9478, 0.6284]
 goal_q: [0.1784, 0.1154, 0.4670, 0.1708, 0.4523, -0.6115]
 camera_period: 0.1
-# 300 x 300 pinhole cameras (models/README.md, "Cameras"; = robot.DEFAULT_CAMERAS).
+# 300 x 300 pinhole cameras (models/README.md, "Cameras"; = station.cameras.DEFAULT_RIGS).
 cameras:
   - name: left
     width: 300
@@ -54,7 +55,7 @@ controller:
   gain_at_goal: 2.0
   gain_error_scale_px: 10.0
   feedforward: true
-  max_joint_velocity: []
+  max_joint_velocity: null   # no limits
   damping: 1.0
 exploration:
   amplitude_rad: 0.1
@@ -83,13 +84,13 @@ estimator:
 planner:
   reference: planned
   views: 6
-  method: ""            # "" = the planner's default estimator ("bundle"); or "linear"
+  method: null          # null = the planner's default estimator ("bundle"); or "full", ...
   knot_index: 0
   exploration_views_as: extra_poses
   max_extra_poses: 6     # the most distinct exploration views fix pi_inf; the others serve F
   peak_feature_speed: 40.0
   min_duration: 5.0
-  duration: 0.0         # 0 = from the image path length and peak_feature_speed
+  duration: null        # null = from the image path length and peak_feature_speed
 simulation:
   # Case 2's planned runs settle later than case 1's (seeds 0-59, planned + broyden: converged
   # by 16.6-37.3 s, case 1 by 25.1 s); with 30 s two of the 60 were cut off while settling at

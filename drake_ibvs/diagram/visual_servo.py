@@ -1,0 +1,163 @@
+"""The visual servo: the planner, the image-Jacobian estimator and the IBVS controller (with
+re-exploration), as one reusable ``Diagram`` that sees pixels and joint readings only.
+
+::
+
+    features --> ImageTrajectoryPlanner (plans once, from pixels) --> s*(t), ds*/dt
+    features, joint_positions --> BroydenJacobianEstimator --> J   (or the ``jacobian`` input)
+    features, s*, ds*/dt, J --> IbvsController (exploration first) --> joint_velocity_command
+    IbvsController --reexploring--> planner (holds s*), estimator (refits J)
+
+Inputs: ``features`` (4M) px and ``joint_positions`` (6) rad, or, when J comes from outside
+(the labelled ground-truth baselines), ``features`` and ``jacobian`` (4M * 6). Outputs:
+``joint_velocity_command`` (6) rad/s, ``reference`` and ``reference_rate`` (4M), ``jacobian``
+(4M * 6). It never sees a plant: wire it to a simulated station (:mod:`drake_ibvs.station`)
+or to real cameras and an arm's velocity interface.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import PassThrough
+
+from drake_ibvs.control.exploration import ExplorationSchedule, Reexploration
+from drake_ibvs.control.modes import ESTIMATOR_METHODS, JACOBIANS
+from drake_ibvs.diagram.servo_config import (
+    ControllerConfig,
+    EstimatorConfig,
+    ExplorationConfig,
+    PlannerConfig,
+)
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
+from drake_ibvs.systems.ibvs_controller import IbvsController
+from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner
+
+__all__ = ["VisualServo"]
+
+
+class VisualServo(Diagram):
+    """The visual servo of the module docstring.
+
+    Args:
+        goal_features: (4M,) the goal image, px.
+        camera_period: the camera and controller period (s).
+        jacobian: "broyden" or "rls" (estimated on line), or a true-Jacobian name, for which
+            J comes in on the ``jacobian`` input port.
+        planner, estimator, controller, exploration: the settings (``servo_config``).
+        calibration: (2, N, 2) px, further correspondences for F, or None.
+        num_joints: N.
+
+    Attributes (for tests and analysis): ``planner``, ``estimator`` (or None), ``controller``.
+    """
+
+    def __init__(
+        self,
+        goal_features: np.ndarray,
+        *,
+        camera_period: float,
+        jacobian: str = "broyden",
+        planner: PlannerConfig | None = None,
+        estimator: EstimatorConfig | None = None,
+        controller: ControllerConfig | None = None,
+        exploration: ExplorationConfig | None = None,
+        calibration: np.ndarray | None = None,
+        num_joints: int = 6,
+    ) -> None:
+        super().__init__()
+        if jacobian not in JACOBIANS:
+            raise DrakeIbvsError(f"jacobian must be one of {JACOBIANS}, got {jacobian!r}.")
+        planner = planner or PlannerConfig()
+        estimator = estimator or EstimatorConfig()
+        controller = controller or ControllerConfig()
+        exploration = exploration or ExplorationConfig()
+        goal = np.asarray(goal_features, dtype=float).reshape(-1)
+        if goal.size % 4:
+            raise DrakeIbvsError(f"goal_features must have 4M entries, got {goal.size}.")
+        m, n, period = goal.size // 4, int(num_joints), float(camera_period)
+        schedule = ExplorationSchedule(exploration.amplitude_rad, period, n)
+        builder = DiagramBuilder()
+        self.planner = builder.AddNamedSystem(
+            "planner",
+            ImageTrajectoryPlanner(
+                m,
+                goal,
+                calibration=calibration,
+                plan_time=schedule.duration + period,
+                period=period,
+                views=planner.views,
+                knot_index=planner.knot_index,
+                method=planner.method,
+                use_exploration_views=True,
+                exploration_views_as=planner.exploration_views_as,
+                max_extra_poses=planner.max_extra_poses,
+                peak_feature_speed=planner.peak_feature_speed,
+                min_duration=planner.min_duration,
+                duration=planner.duration,
+                reference=planner.reference,
+            ),
+        )
+        features = builder.ExportInput(self.planner.GetInputPort("features"), "features")
+        self.estimator = None
+        if jacobian in ESTIMATOR_METHODS:
+            self.estimator = builder.AddNamedSystem(
+                "jacobian_estimator",
+                BroydenJacobianEstimator(
+                    m,
+                    n,
+                    method=jacobian,
+                    forgetting=estimator.forgetting,
+                    period=period,
+                    initial_covariance=estimator.initial_covariance,
+                    min_joint_step=estimator.min_joint_step,
+                    broyden_step=estimator.broyden_step,
+                    initial_fit_steps=schedule.num_moves if estimator.initial_fit else 0,
+                    q_delay_periods=1,  # the feature sources output the previous sample
+                    refit_steps=schedule.num_moves,
+                ),
+            )
+            builder.ConnectInput(features, self.estimator.GetInputPort("features"))
+            builder.ExportInput(self.estimator.GetInputPort("q"), "joint_positions")
+            jacobian_port = self.estimator.GetOutputPort("jacobian")
+        else:  # J from outside: passed through, so that the ``jacobian`` output always exists
+            external = builder.AddNamedSystem("jacobian_input", PassThrough(4 * m * n))
+            builder.ExportInput(external.get_input_port(), "jacobian")
+            jacobian_port = external.get_output_port()
+        reexploration = None
+        threshold = exploration.reexplore_tracking_error_px
+        if threshold is not None and planner.reference == "planned" and self.estimator:
+            reexploration = Reexploration(
+                threshold, exploration.max_reexplorations, exploration.reexplore_interval_s
+            )
+        self.controller = builder.AddNamedSystem(
+            "controller",
+            IbvsController(
+                m,
+                gain=controller.gain,
+                period=period,
+                feedforward=controller.feedforward,
+                max_joint_velocity=controller.max_joint_velocity,
+                exploration=schedule,
+                damping=controller.damping,
+                num_joints=n,
+                gain_at_goal=controller.gain_at_goal,
+                gain_error_scale_px=controller.gain_error_scale_px,
+                reexploration=reexploration,
+            ),
+        )
+        builder.Connect(jacobian_port, self.controller.GetInputPort("jacobian"))
+        builder.ExportOutput(jacobian_port, "jacobian")
+        if reexploration is not None:
+            reexploring = self.controller.GetOutputPort("reexploring")
+            builder.Connect(reexploring, self.planner.GetInputPort("hold"))
+            builder.Connect(reexploring, self.estimator.GetInputPort("reexploring"))
+        builder.ConnectInput(features, self.controller.GetInputPort("features"))
+        for name in ("reference", "reference_rate"):
+            builder.Connect(self.planner.GetOutputPort(name), self.controller.GetInputPort(name))
+            builder.ExportOutput(self.planner.GetOutputPort(name), name)
+        builder.ExportOutput(
+            self.controller.GetOutputPort("joint_velocity_command"), "joint_velocity_command"
+        )
+        builder.BuildInto(self)
+        self.set_name("visual_servo")

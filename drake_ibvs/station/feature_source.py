@@ -1,0 +1,160 @@
+"""The station's cameras and feature source: projected pinhole features (the paper's camera
+model) or rendered images and colour-blob extraction; and the goal image.
+
+Ground truth appears here only because this *is* the simulated camera rig.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.geometry import (
+    MakeRenderEngineGl,
+    MakeRenderEngineVtk,
+    RenderEngineGlParams,
+    RenderEngineVtkParams,
+    SceneGraph,
+)
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.sensors import RgbdSensor
+
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.arms import Arm
+from drake_ibvs.station.config import RENDERERS, FeatureConfig
+from drake_ibvs.station.robot import LED_COLORS, FramePositions, RobotModel, add_robot
+from drake_ibvs.systems.projected_stereo_features import ProjectedStereoFeatures
+from drake_ibvs.systems.stereo_feature_extractor import StereoFeatureExtractor, make_rgbd_sensor
+from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
+
+__all__ = ["add_feature_source", "add_renderer", "goal_features", "led_offsets"]
+
+_RENDERER = "drake_ibvs"
+
+
+def add_renderer(scene_graph: SceneGraph, renderer: str) -> str:
+    """Add the render engine of rendered features to ``scene_graph``; return its name.
+
+    Args:
+        renderer: "vtk" (``RenderEngineVtk``) or "gl" (``RenderEngineGl``, needs an X display).
+
+    Raises:
+        DrakeIbvsError: an unknown renderer, or "gl" without a display it can open.
+    """
+    if renderer == "vtk":
+        engine = MakeRenderEngineVtk(RenderEngineVtkParams())
+    elif renderer == "gl":
+        try:
+            engine = MakeRenderEngineGl(RenderEngineGlParams())
+        except RuntimeError as error:
+            raise DrakeIbvsError(
+                f"the gl renderer (RenderEngineGl) cannot start: {error} Run under an X display "
+                "(on a headless machine: xvfb-run -a drake-ibvs simulate ...) or use the vtk "
+                "renderer (--renderer vtk)."
+            ) from None
+    else:
+        raise DrakeIbvsError(f"renderer must be one of {RENDERERS}, got {renderer!r}.")
+    scene_graph.AddRenderer(_RENDERER, engine)
+    return _RENDERER
+
+
+def led_offsets(robot: RobotModel) -> tuple[int, np.ndarray]:
+    """(body index, (M, 3) LED centres in that body's frame) of the gripper's LEDs."""
+    bodies = {int(f.body().index()) for f in robot.led_frames}
+    if len(bodies) != 1:
+        raise DrakeIbvsError("every LED must be fixed to the same gripper body.")
+    offsets = np.array([f.GetFixedPoseInBodyFrame().translation() for f in robot.led_frames])
+    return bodies.pop(), offsets
+
+
+def add_feature_source(
+    builder: DiagramBuilder,
+    plant: MultibodyPlant,
+    scene_graph: SceneGraph,
+    robot: RobotModel,
+    cameras: tuple[PinholeCamera, PinholeCamera],
+    config: FeatureConfig,
+    period: float,
+) -> tuple[LeafSystem, tuple[RgbdSensor, RgbdSensor] | None]:
+    """Add the feature source (named ``features``) and, for rendered features, the sensors.
+
+    Returns:
+        (the system with outputs ``features`` (4M) and ``visibility`` (2M), the two
+        ``RgbdSensor`` s or None).
+    """
+    if config.source == "projected":
+        body, offsets = led_offsets(robot)
+        source = builder.AddNamedSystem(
+            "features",
+            ProjectedStereoFeatures(
+                *cameras,
+                body,
+                offsets,
+                noise_px=config.noise_px,
+                seed=config.seed,
+                period=period,
+                respect_image_bounds=config.respect_image_bounds,
+                round_to_pixels=config.round_to_pixels,
+            ),
+        )
+        builder.Connect(plant.get_body_poses_output_port(), source.GetInputPort("body_poses"))
+        return source, None
+    engine = add_renderer(scene_graph, config.renderer)
+    world = scene_graph.world_frame_id()
+    sensors = tuple(
+        builder.AddNamedSystem(f"{name}_camera", make_rgbd_sensor(camera, world, engine))
+        for name, camera in zip(("left", "right"), cameras, strict=True)
+    )
+    source = builder.AddNamedSystem(
+        "features", StereoFeatureExtractor(LED_COLORS[: len(robot.led_frames)], period=period)
+    )
+    for sensor, port in zip(sensors, ("left_image", "right_image"), strict=True):
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+        builder.Connect(sensor.color_image_output_port(), source.GetInputPort(port))
+    return source, sensors
+
+
+def goal_features(
+    arm: Arm,
+    goal_q: np.ndarray,
+    cameras: tuple[PinholeCamera, PinholeCamera],
+    config: FeatureConfig,
+    period: float,
+    label: str = "",
+) -> np.ndarray:
+    """The goal image (4M,), the task specification, from the true model at ``goal_q``.
+
+    Projected features: the exact pinhole projection of the LED centres (no noise, no
+    rounding). Rendered features: the LEDs extracted from the images rendered at ``goal_q``
+    (so that the goal and the measurements share the extractor's biases).
+
+    Raises:
+        DrakeIbvsError: an LED is not seen in both images at the goal pose.
+    """
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    robot = add_robot(plant, arm)
+    plant.Finalize()
+    if config.source == "projected":
+        points = FramePositions(plant, robot).positions(goal_q, robot.led_frames)
+        s, _ = stereo_measurement(
+            cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
+        )
+    else:
+        source, sensors = add_feature_source(
+            builder, plant, scene_graph, robot, cameras, config, period
+        )
+        diagram = builder.Build()
+        context = diagram.CreateDefaultContext()
+        plant.SetPositions(plant.GetMyMutableContextFromRoot(context), robot.arm, goal_q)
+        images = [
+            sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context)).data
+            for sensor in sensors
+        ]
+        s, _ = source.extract(*images)
+    if not np.all(np.isfinite(s)):
+        missing = np.flatnonzero(~np.isfinite(s[::2]))
+        raise DrakeIbvsError(
+            f"scenario {label!r}: LED features {missing.tolist()} (left then right) are not "
+            "seen at goal_q; move the cameras or the goal so that every LED is in both images."
+        )
+    return s
