@@ -10,7 +10,7 @@ Everything here is ground truth (the true model and cameras), for choosing the s
 nothing of it reaches the planner, the estimator or the controller.
 
 (a) The default rig (``robot.DEFAULT_CAMERAS``): border margins of the LED centres at the
-    initial and goal poses of both cases, along the ideal planned path (DESIGN.md §2: the knot
+    initial and goal poses of both cases, along the ideal planned path (docs/design.md §2: the knot
     LED on the straight line, rotation about it) and at the exploration's "out" poses
     (initial q + 0.1 rad on one joint); LED image radius and smallest LED-to-LED distance; the
     smallest singular value of the stereo image Jacobian (4M x 6, px/rad) at the goals and the
@@ -86,7 +86,7 @@ LIMITS = np.asarray(PUMA560_MAX_JOINT_VELOCITY, float)
 
 
 def planned_path(qa: np.ndarray, qb: np.ndarray, samples: int = 21, knot: int = 0) -> np.ndarray:
-    """(samples, M, 3) LED positions along the ideal plan (DESIGN.md §2)."""
+    """(samples, M, 3) LED positions along the ideal plan (docs/design.md §2)."""
     Ta, Tb = dh_forward_kinematics(qa), dh_forward_kinematics(qb)
     Pa, Pb = led_positions_from_q(qa), led_positions_from_q(qb)
     rotvec = Rotation.from_matrix(Tb[:3, :3] @ Ta[:3, :3].T).as_rotvec()

@@ -12,7 +12,7 @@ scenario's Jacobian (rls), direct + each ground-truth J (true, true-desired, tru
 features {projected, rendered with each of --renderers}, each run to convergence,
 field-of-view exit or the scenario's duration with ``simulate``; the summary keys, the stop
 reason and, for planned runs, the planner's latency and the error of its views against the
-ground truth (DESIGN.md §2, from the model: analysis only).
+ground truth (docs/design.md §2, from the model: analysis only).
 (b) Speed: paper-case1, projected and rendered features: the real-time factor end to end (the
 scenario's planned run again, alone, planning included, best of the repeats) and in steady
 state (simulated time per wall-clock second over windows after the plan, and per CPU second of
@@ -159,7 +159,7 @@ def planner_replay(
         return out
     out["latency_s"] = time.perf_counter() - t
 
-    # Ground truth (DESIGN.md §2): the knot LED on the straight line, rotation about w.
+    # Ground truth (docs/design.md §2): the knot LED on the straight line, rotation about w.
     plant, robot = h.plant, h.robot
     ctx = plant.CreateDefaultContext()
 

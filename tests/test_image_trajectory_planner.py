@@ -91,7 +91,7 @@ def test_nan_before_plan_then_planned_trajectory(task) -> None:
     )
     d0, d1 = trajectory.endpoint_offsets
     assert np.max(np.abs(d0)) < 1e-6 and np.max(np.abs(d1)) < 1e-6
-    # ... which is the ground truth (DESIGN.md §2) for noise-free data
+    # ... which is the ground truth (docs/design.md §2) for noise-free data
     truth = task.true_views(views=2)[1].reshape(-1)
     np.testing.assert_allclose(reference, truth, atol=1e-6)
 

@@ -241,7 +241,7 @@ def test_singular_motion_raises() -> None:
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_noise_free_tasks_are_reproduced(seed: int) -> None:
-    """Exact images: both methods give the ground-truth views within 1e-6 px (DESIGN.md §2)."""
+    """Exact images: both methods give the ground-truth views within 1e-6 px (docs/design.md §2)."""
     task = _task(10 + seed)
     arguments = task.plan_arguments(views=6)
     truth = task.true_views(6, task.ground_truth_mode())

@@ -3,10 +3,11 @@
 Tasks come from :mod:`drake_ibvs.testing.synthetic_tasks` (random rigid motions, rotation 0-170 deg
 about any axis, translation up to 500 mm, non-coplanar gripper points, random uncalibrated
 cameras). Noise-free images without rounding must give the ground-truth views within 1e-6 px
-and the rotation angle within 1e-6 rad for every estimator (DESIGN.md §2, "The ground truth the
-planner must reproduce"). A pure rotation without extra poses does not fix the plane at
-infinity (DESIGN.md §6, last bullet): the planner warns and follows the screw, so the views are
-compared with the screw ground truth (every point on its arc about the true axis).
+and the rotation angle within 1e-6 rad for every estimator (docs/design.md §2, "The ground
+truth the planner must reproduce"). A pure rotation without extra poses does not fix the plane
+at infinity (docs/design.md §6, "A pure rotation"): the planner warns and follows the screw, so
+the views are compared with the screw ground truth (every point on its arc about the true
+axis).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from drake_ibvs.testing.synthetic_tasks import PlanningTask, random_task
 METHODS = ("linear", "reprojection", "full", "bundle")
 PX_TOL = 1e-6
 RAD_TOL = 1e-6
-EIG_TOL = 1e-5  # eigenvalue 1 splits to 1 +/- 1e-7 even noise-free (DESIGN.md §6)
+EIG_TOL = 1e-5  # eigenvalue 1 splits to 1 +/- 1e-7 even noise-free (docs/design.md §6)
 SETTINGS = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 SEEDS = st.integers(min_value=0, max_value=2**32 - 1)
 
@@ -147,7 +148,7 @@ def test_noise_free_general_motion_is_exact(method: str, spec: dict[str, Any]) -
 @SETTINGS
 @given(spec=task_specs("defective"))
 def test_noise_free_defective_screw_is_exact(method: str, spec: dict[str, Any]) -> None:
-    """Translation along the axis: eigenvalue 1 has a single eigenvector (DESIGN.md §2, eq. 5)."""
+    """Translation along the axis: eigenvalue 1 has one eigenvector (docs/design.md §2, eq. 5)."""
     _require(method)
     task, views = _build(spec), spec["views"]
     assert abs(task.pitch_translation) > 0 or np.linalg.norm(task.knot_translation) == 0

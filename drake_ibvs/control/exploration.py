@@ -1,6 +1,6 @@
 """Exploratory joint motions that give the initial image Jacobian (pure numpy).
 
-Park & Chung estimate J on line, never from the model (DESIGN.md §2); the estimator starts from
+Park & Chung estimate J on line, never from the model (docs/design.md §2); the estimator starts from
 J = 0 and the first columns come from small single-joint moves at the start. For joint i
 (0-based) the schedule commands, in two consecutive periods of length T,
 

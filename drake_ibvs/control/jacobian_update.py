@@ -3,7 +3,7 @@
 The image Jacobian J (4M x N, N joints, 4M = 2 images x M points x (u, v)) maps joint
 velocity to feature velocity, ds ~= J dq. Park & Chung (2003, Sec. II, after eq. 12) estimate
 it on line "based on a least-squared error method with a forgetting factor" [8] (Hosoda &
-Asada), never from the model; DESIGN.md §2 restates the update:
+Asada), never from the model; docs/design.md §2 restates the update:
 
     Broyden (rank 1):  J+ = J + alpha (ds - J dq) dq^T / (dq^T dq)
     RLS, forgetting rho in (0, 1]:
@@ -89,7 +89,7 @@ def broyden_update(
     alpha: float = 1.0,
     min_step: float = DEFAULT_MIN_JOINT_STEP,
 ) -> np.ndarray:
-    """Rank-1 Broyden update of the image Jacobian (Park & Chung ref. [15], DESIGN.md §2).
+    """Rank-1 Broyden update of the image Jacobian (Park & Chung ref. [15], docs/design.md §2).
 
     J+ = J + alpha (ds - J dq) dq^T / (dq^T dq), applied to the rows with finite ``ds``.
     With alpha = 1 the updated J satisfies the secant condition J+ dq = ds on those rows and
@@ -146,7 +146,7 @@ def rls_update(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Recursive least squares with exponential forgetting (Hosoda & Asada [8], Piepmeier [15]).
 
-    Minimises sum_j rho^(k-j) |ds_j - J dq_j|^2 recursively (DESIGN.md §2)::
+    Minimises sum_j rho^(k-j) |ds_j - J dq_j|^2 recursively (docs/design.md §2)::
 
         g  = P dq / (rho + dq^T P dq)                  (N,)
         J+ = J + (ds - J dq) g^T                       rows with finite ds only

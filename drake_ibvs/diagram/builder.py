@@ -1,4 +1,4 @@
-"""All of the closed loop's ``DiagramBuilder`` wiring, in one place (DESIGN.md §3).
+"""All of the closed loop's ``DiagramBuilder`` wiring, in one place (docs/design.md §3).
 
 ::
 
@@ -36,7 +36,7 @@ limits are enforced). Why this choice:
   Simulator integrate an ODE between the plant's discrete steps (+30 % cost, measured); here
   every state is discrete;
 * the servo uses the robot's own joint-space model, as a real PUMA controller would; it sees
-  no camera, no LED and no Cartesian quantity, so DESIGN.md §1 holds: the planner, the
+  no camera, no LED and no Cartesian quantity, so docs/design.md §1 holds: the planner, the
   estimator and the visual controller see pixels and joint readings only.
 
 Ground truth appears only in the feature sources (they *are* the simulated cameras), in the

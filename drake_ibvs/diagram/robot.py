@@ -3,7 +3,7 @@
 The model files live in the ``drake_ibvs.models`` package (the top-level ``models/`` folder);
 ``models/README.md`` documents every number in them.  This module is ground truth for the
 simulator, the metrics and the tests only: nothing in the planner, the Jacobian estimator or the
-controller may read it (design notes, section 1).
+controller may read it (docs/design.md §1).
 
 Frames (all right-handed, metres and radians):
 

@@ -8,7 +8,7 @@ task's specification, like the scenarios' goal image; nothing of it reaches the 
 * every LED is in both images, ``margin_px`` inside the border, at the initial pose, at each
   pose of the exploratory motions (every joint out by +-``amplitude_rad``) and along the ideal
   straight path between the two gripper poses (the knot LED on the segment, the orientation
-  on the geodesic: the path the planner synthesises, DESIGN.md §2), so a perfect planned run
+  on the geodesic: the path the planner synthesises, docs/design.md §2), so a perfect planned run
   could stay in view;
 * the gripper moves at least ``min_distance_m`` (the LED centroid) and turns at least
   ``min_rotation_deg`` (the flange), like the paper's 366 mm / 71 deg and 384 mm / 90 deg;

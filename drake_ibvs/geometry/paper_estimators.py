@@ -12,7 +12,7 @@ entries, with analytic Jacobians for every residual:
   c = cos theta is a 17th unknown) and C3(H) = det(Hn - I)^2 (eq. 16), Hn = H / det(H)^(1/4).
 
 The 16 entries of H carry one free scale, which C1 does not see; a gauge residual
-``GAUGE_WEIGHT * log|det H|`` fixes it at det H = 1 (DESIGN.md §6). The start is scaled to
+``GAUGE_WEIGHT * log|det H|`` fixes it at det H = 1 (docs/design.md §6). The start is scaled to
 det H = 1 with tr H > 0; det H <= 0 is not a displacement, and as LM cannot change the sign
 it raises DrakeIbvsError. A trial step that crosses det H = 0 (where H^-1 and C1 blow up) is
 answered with huge residuals, so LM rejects it: det H > 0 all along, and Hn = H / det(H)^(1/4).

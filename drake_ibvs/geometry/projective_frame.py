@@ -3,7 +3,7 @@
 The canonical cameras put their plane at infinity (w = 0) through the second camera's
 centre; it often cuts through the gripper points, so their inhomogeneous coordinates blow up
 and a normalised DLT breaks. The frame is a pure gauge: views projected through the changed
-cameras are unchanged (DESIGN.md §6).
+cameras are unchanged (docs/design.md §6).
 """
 
 from __future__ import annotations

@@ -200,7 +200,7 @@ def screw_power(screw: ScrewAnalysis, fraction: float) -> np.ndarray:
     """H^fraction along the screw itself: every point moves on its arc about the true axis.
 
     The fall-back for a pure rotation, whose plane at infinity one motion does not fix
-    (DESIGN.md §6): the eigenvalue-1 eigenvectors are the axis points, so
+    (docs/design.md §6): the eigenvalue-1 eigenvectors are the axis points, so
     H^f = V diag(1, 1, e^{i f theta}, e^{-i f theta}) V^-1 is well defined. `(4, 4)`.
     """
     values, vectors = np.linalg.eig(screw.H)

@@ -1,7 +1,7 @@
 """BroydenJacobianEstimator: the on-line image-Jacobian estimate as a sampled Drake system.
 
 A thin adapter over :func:`drake_ibvs.control.broyden_update` and
-:func:`drake_ibvs.control.rls_update` (Park & Chung 2003, Sec. II after eq. 12; DESIGN.md §2).
+:func:`drake_ibvs.control.rls_update` (Park & Chung 2003, Sec. II after eq. 12; docs/design.md §2).
 
 Ports (M feature points, N joints):
 

@@ -1,7 +1,7 @@
 """ImageTrajectoryPlanner: the Park & Chung planner as a sampled Drake system.
 
 A thin adapter over :func:`drake_ibvs.geometry.plan_trajectory` and
-:class:`drake_ibvs.control.timing.ImageTrajectory` (DESIGN.md §2-3).
+:class:`drake_ibvs.control.timing.ImageTrajectory` (docs/design.md §2-3).
 
 Ports (M feature points):
 

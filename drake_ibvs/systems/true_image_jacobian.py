@@ -6,7 +6,7 @@ baseline of the paper's Fig. 7a (plain IBVS with the exact J still drives the gr
 the image). It reads the true cameras, the LED positions on the gripper and the arm's
 kinematics. The paper's method never uses it: its J comes from
 :class:`~drake_ibvs.systems.broyden_jacobian_estimator.BroydenJacobianEstimator` (pixels and
-joint readings only, DESIGN.md §1).
+joint readings only, docs/design.md §1).
 
 Where J is taken (``at``, the interaction-matrix policy of ViSP's ``vpServo``):
 

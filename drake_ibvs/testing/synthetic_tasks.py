@@ -1,22 +1,22 @@
 """Random planning tasks with exact ground truth, for tests and benchmarks only.
 
 Nothing in the planner imports this module: it knows the true cameras, the gripper geometry
-and the motion, which the planner must never see (DESIGN.md §1).
+and the motion, which the planner must never see (docs/design.md §1).
 
 World frame: metres, the work volume is a ball of radius ``work_radius`` around
 ``StereoRig.work_centre`` (the origin by default). Two pinhole cameras about ``baseline`` apart
 look at it from ``distance`` away; the focal length is chosen so that the whole ball projects
-inside the ``width x height`` image with ``margin`` pixels to spare. Images follow DESIGN.md §5:
-origin top-left, u to the right, v down; an image array ``(2, M, 2)`` holds the left then the
-right image of M points, each as (u, v).
+inside the ``width x height`` image with ``margin`` pixels to spare. Images follow
+docs/design.md §5: origin top-left, u to the right, v down; an image array ``(2, M, 2)`` holds
+the left then the right image of M points, each as (u, v).
 
-Ground truth (DESIGN.md §2): initial points X_i, goal X*_i = R X_i + t, R a rotation by theta
+Ground truth (docs/design.md §2): initial points X_i, goal X*_i = R X_i + t, R a rotation by theta
 about the unit axis w. With G0 = X_knot, Gn = X*_knot, the intermediate poses are
 X^(k)_i = R_k (X_i - G0) + G0 + (k/n)(Gn - G0), R_k the rotation by k theta / n about w
 (``mode="knot"``). A pure rotation does not fix the plane at infinity, and the planner then
-falls back to the screw itself (DESIGN.md §6, last bullet): every point moves on its arc about
-the true screw axis, X^(k)_i = R_k (X_i - c) + c + (k/n) (t . w) w with c a point on the axis
-(``mode="screw"``). The two coincide when the knot point lies on the axis.
+falls back to the screw itself (docs/design.md §6, "A pure rotation"): every point moves on its
+arc about the true screw axis, X^(k)_i = R_k (X_i - c) + c + (k/n) (t . w) w with c a point on
+the axis (``mode="screw"``). The two coincide when the knot point lies on the axis.
 
 Calibration correspondences: the planner's ``calibration`` argument is a separate list of N
 correspondences; it estimates F from them together with the 2M initial and goal gripper points.
@@ -390,7 +390,7 @@ class PlanningTask:
     def true_points(self, views: int = 6, mode: TruthMode = "knot") -> np.ndarray:
         """(views+1, M, 3) 3-D gripper points of the ground-truth virtual grippers k = 0..n.
 
-        ``mode="knot"``: DESIGN.md §2 (rotation about the knot point, knot on a straight line).
+        ``mode="knot"``: docs/design.md §2 (rotation about the knot point, knot on a straight line).
         ``mode="screw"``: the screw interpolation (every point on its arc about the true axis,
         plus a uniform share of the axial translation), the planner's pure-rotation fallback.
         """
@@ -428,7 +428,7 @@ class PlanningTask:
         """The ground truth the planner must reproduce for this task.
 
         "screw" for a pure rotation without extra poses (the plane at infinity is not fixed,
-        DESIGN.md §6), otherwise "knot".
+        docs/design.md §6), otherwise "knot".
         """
         return "screw" if self.is_pure_rotation and len(self.points_extra) == 0 else "knot"
 
