@@ -27,46 +27,13 @@ det(H - I) = 0 are conjugation invariant, so this only fixes the scale of the co
 With M = 5 gripper points the DLT maps the triangulated points exactly, and since they are
 optimally triangulated every term of C1 is then already at its minimum: `reprojection`
 returns the linear H unchanged (it differs from `linear` only for M > 5). `full` moves H off
-that minimum towards the displacement conjugates. Extra poses are not in the paper: they
-join the correspondences for F, and their DLT motions give the plane at infinity only where
-the goal motion does not fix it (a pure rotation;
-:func:`~drake_ibvs.geometry.estimate.plane_from_extra_poses`). Taking the common fixed plane
-of all motions always was measured far worse under noise (benchmarks/planner.py, 200 tasks
-with 6 extra poses, `full`: 156 px / 98 % failures at a = 0 and 135 px / 99 % at a = 1,
-against 5.4 px / 51 % and 19 px / 74 % now).
+that minimum towards the displacement conjugates. Extra poses join the correspondences for
+F, and their DLT motions give the plane at infinity only where the goal motion does not fix
+it (a pure rotation; :func:`~drake_ibvs.geometry.estimate.plane_from_extra_poses`).
 
-Weights and budget, measured (``python benchmarks/paper_weights.py --tasks 300 --jobs 2``,
-benchmarks/results/paper_weights.json: 300 paper-like tasks of seed 1, held out from
-benchmarks/planner.py's seed 0; uniform noise a = 1 px + rounding, no extra poses; failure =
-an exception or a mean intermediate-view error > 10 px; medians over the tasks that returned
-a plan; latency per `plan_trajectory` call, one BLAS thread, 2 jobs on this 2-core machine):
-
-    method / (w1, w2), LM budget      failures  view error  eigenvalue dev.  latency
-    linear                              97.3 %     55 px        1.05          5.0 ms
-    full (1, 1e3), 30 (the defaults)    73.7 %     8.8 px       0.33          7.7 ms
-    full (1, 1e3), 400                  72.0 %     7.0 px       0.29          9.5 ms
-    full (1, 1e4), 400 (best at 400)    70.7 %     6.6 px       0.30         10.5 ms
-
-w1 > 0 is what pays: C3 alone (w1 = 0) leaves >= 83 % failures; w1 in {1, 10} is best at
-either budget and w1 >= 1e3 is worse (>= 79.7 % at budget 30) and slower; given w1 > 0, w2
-moves the failure rate by a few points only. The rows with w1 in {1, 10} lie within about
-two standard errors of a 300-task rate (+-2.5 %) of each other, so the weights are the best
-measured by the benchmark's rule (fewest failures, ties within one task by the median error),
-not sharply determined. The budget of 30 evaluations keeps the median latency of `full`
-under 10 ms with a margin for a loaded machine: the median task converges within it, and a
-budget of 400 buys ~2 points of failures for ~+2 ms. On benchmarks/planner.py's own 200
-tasks (seed 0, ``--jobs 1``) `full` has the lower eigenvalue deviation at every noise level
-(e.g. a = 1: 0.29 against 0.92) and fewer failures (74 % against 97.5 %), at a median
-7.4-7.8 ms; with 6 extra poses 10.2-10.8 ms, where `linear` alone takes 8.0-8.6 ms (the
-reconstruction of 8 poses).
-
-Speed levers kept (measured on these tasks): MINPACK through ``leastsq`` rather than
-``least_squares(method="lm")`` (the same iterates, ~20 % less time per fit), a scalar
-closed-form adjugate (~3 us against ~14 us vectorised) and one ``einsum`` for eq. 15's
-16x16 derivative (~5 us against ~15 us). Tried and dropped: a NumPy Levenberg-Marquardt (no
-faster per evaluation, and worse costs than MINPACK at equal budgets on most tasks),
-c = cos(phi) with phi the unknown, c started from H's complex eigenvalue pair, and other
-MINPACK step bounds and scalings (no measurable gain).
+The weights w1, w2 and the evaluation budget are the best measured by
+``benchmarks/paper_weights.py``; the measurements, and the speed levers kept and dropped, are
+in benchmarks/README.md ("paper_weights.py").
 
 The planner registers the estimators as ``"reprojection"`` and ``"full"``.
 """
