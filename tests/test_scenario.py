@@ -75,3 +75,26 @@ def test_command_output_dir_that_is_a_file_is_a_clear_error(tmp_path, capsys):
     assert simulate_command.run(_parse(argv)) == 2
     err = capsys.readouterr().err
     assert "exists and is not a folder" in err and "Traceback" not in err
+
+
+def test_a_start_with_leds_out_of_view_is_refused_before_the_run():
+    from drake_ibvs.diagram.builder import build_diagram
+
+    case1 = load_scenario("paper-case1")
+    turned = case1.with_overrides({"initial_q": [case1.initial_q[0] + 1.5, *case1.initial_q[1:]]})
+    with pytest.raises(DrakeIbvsError, match="at initial_q some LEDs are not seen.*outside"):
+        build_diagram(turned)
+
+
+def test_a_goal_led_hidden_by_the_arm_is_called_occluded():
+    from drake_ibvs.diagram.tasks import load_task
+    from drake_ibvs.station.arms import arm_named
+    from drake_ibvs.station.cameras import rig_cameras
+    from drake_ibvs.station.feature_source import goal_features
+
+    task = load_task("random-3").with_overrides({"features": {"source": "rendered"}})
+    cameras = rig_cameras(task.robot, task.cameras)
+    with pytest.raises(DrakeIbvsError, match="occluded"):
+        goal_features(
+            arm_named(task.robot), task.goal_q, cameras, task.features, task.camera_period
+        )

@@ -39,8 +39,10 @@ def image_error_rms(s: np.ndarray, s_goal: np.ndarray) -> np.ndarray | float:
 
 
 def max_joint_error(q: np.ndarray, q_goal: np.ndarray) -> float:
-    """max_i |q_i - q_goal_i| (rad) of a (6,) joint vector."""
-    return float(np.max(np.abs(np.asarray(q, dtype=float) - np.asarray(q_goal, dtype=float))))
+    """max_i |q_i - q_goal_i| (rad) of a (6,) joint vector, each difference wrapped to
+    [-pi, pi]: revolute joints 2 pi apart are at the same angle."""
+    difference = np.asarray(q, dtype=float) - np.asarray(q_goal, dtype=float)
+    return float(np.max(np.abs(np.remainder(difference + np.pi, 2.0 * np.pi) - np.pi)))
 
 
 def pose_error(X: np.ndarray, X_goal: np.ndarray) -> tuple[float, float]:

@@ -29,7 +29,7 @@ from drake_ibvs.diagram.scenario import Scenario
 from drake_ibvs.diagram.visual_servo import VisualServo
 from drake_ibvs.station import Station, make_station
 from drake_ibvs.station.arms import arm_named
-from drake_ibvs.station.feature_source import goal_features
+from drake_ibvs.station.feature_source import check_initial_view, goal_features
 from drake_ibvs.station.robot import LED_COLORS, FramePositions
 
 __all__ = ["DiagramHandles", "build_diagram"]
@@ -81,9 +81,9 @@ def build_diagram(
     sc = scenario.validate()
     builder = DiagramBuilder()
     station = builder.AddSystem(make_station(sc, meshcat))
-    goal = goal_features(
-        arm_named(sc.robot), sc.goal_q, station.cameras, sc.features, sc.camera_period, sc.name
-    )
+    arm = arm_named(sc.robot)
+    check_initial_view(arm, sc.initial_q, station.cameras, sc.name)
+    goal = goal_features(arm, sc.goal_q, station.cameras, sc.features, sc.camera_period, sc.name)
     servo = builder.AddSystem(
         VisualServo(
             goal,

@@ -26,7 +26,13 @@ from drake_ibvs.systems.projected_stereo_features import ProjectedStereoFeatures
 from drake_ibvs.systems.stereo_feature_extractor import StereoFeatureExtractor, make_rgbd_sensor
 from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
 
-__all__ = ["add_feature_source", "add_renderer", "goal_features", "led_offsets"]
+__all__ = [
+    "add_feature_source",
+    "add_renderer",
+    "check_initial_view",
+    "goal_features",
+    "led_offsets",
+]
 
 _RENDERER = "drake_ibvs"
 
@@ -134,12 +140,12 @@ def goal_features(
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robot = add_robot(plant, arm)
     plant.Finalize()
-    if config.source == "projected":
-        points = FramePositions(plant, robot).positions(goal_q, robot.led_frames)
-        s, _ = stereo_measurement(
-            cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
-        )
-    else:
+    points = FramePositions(plant, robot).positions(goal_q, robot.led_frames)
+    projected, _ = stereo_measurement(
+        cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
+    )
+    s = projected
+    if config.source == "rendered":
         source, sensors = add_feature_source(
             builder, plant, scene_graph, robot, cameras, config, period
         )
@@ -151,10 +157,48 @@ def goal_features(
             for sensor in sensors
         ]
         s, _ = source.extract(*images)
-    if not np.all(np.isfinite(s)):
-        missing = np.flatnonzero(~np.isfinite(s[::2]))
-        raise DrakeIbvsError(
-            f"scenario {label!r}: LED features {missing.tolist()} (left then right) are not "
-            "seen at goal_q; move the cameras or the goal so that every LED is in both images."
-        )
+    _check_seen(s, projected, f"scenario {label!r}", "goal_q")
     return s
+
+
+def check_initial_view(
+    arm: Arm, initial_q: np.ndarray, cameras: tuple[PinholeCamera, PinholeCamera], label: str
+) -> None:
+    """Refuse a task whose LEDs are not all inside both images at the start.
+
+    Raises:
+        DrakeIbvsError: naming the LEDs (left then right) outside an image at ``initial_q``.
+    """
+    plant = MultibodyPlant(0.0)
+    robot = add_robot(plant, arm, add_workcell=False)
+    plant.Finalize()
+    points = FramePositions(plant, robot).positions(initial_q, robot.led_frames)
+    s, _ = stereo_measurement(
+        cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
+    )
+    _check_seen(s, s, f"scenario {label!r}", "initial_q")
+
+
+def _check_seen(s: np.ndarray, projected: np.ndarray, where: str, pose: str) -> None:
+    """Raise if a feature of ``s`` (4M,) is missing: out of the image, or (where its true
+    projection is in the image) hidden from the camera."""
+    missing = np.flatnonzero(~np.isfinite(s[::2]))
+    if missing.size == 0:
+        return
+    in_image = np.isfinite(projected[::2])
+    outside = [int(i) for i in missing if not in_image[i]]
+    hidden = [int(i) for i in missing if in_image[i]]
+    m = s.size // 4
+
+    def names(indices: list[int]) -> str:
+        return ", ".join(f"{('left', 'right')[i // m]} LED {i % m}" for i in indices)
+
+    parts = []
+    if outside:
+        parts.append(f"outside the image: {names(outside)}")
+    if hidden:
+        parts.append(f"inside the image but occluded (hidden by the arm): {names(hidden)}")
+    raise DrakeIbvsError(
+        f"{where}: at {pose} some LEDs are not seen ({'; '.join(parts)}); move the cameras or "
+        f"the {pose.removesuffix('_q')} pose so that every LED is seen in both images."
+    )
