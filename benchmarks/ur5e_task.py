@@ -1,0 +1,197 @@
+"""The kinematic facts of the UR5e task (``drake_ibvs.diagram.ur5e``, scenario ``ur5e-case1``).
+
+Numpy only (the UR5e's standard-DH model, the gripper's LED layout and pinhole cameras), no
+Drake loop:
+
+* the task's size: how far the knot LED (LED 0) moves and how far the gripper turns;
+* the straight screw path between the two tool poses (the path the planner synthesises): pose
+  k of n turns by k theta / n about the axis through the knot LED while the knot LED moves on
+  the segment; the joint vectors along it by Newton's method from ``initial_q``; the smallest
+  image margin of any LED in either camera, the smallest manipulability sqrt(det(J J^T)) of
+  the flange's geometric Jacobian, and the smallest |sin q3| (elbow stretched at 0) and
+  |sin q5| (wrist singular at 0) along it; the margins at the exploration poses (each joint
+  out by +-0.1 rad from ``initial_q``);
+* plain IBVS with the exact stereo image Jacobian (by central differences of the same
+  model at the current q): q_{k+1} = q_k - lambda dt J^+ (s - s*), lambda = 3.75 1/s,
+  dt = 0.1 s, with the features of the current q (``delay 0``, the classic law) and with
+  those of the previous camera period (``delay 1``, as the sampled loop of the Drake diagram
+  sees them); the first time an LED leaves an image, and the smallest margin.
+
+Writes ``benchmarks/results/ur5e_task.json``::
+
+    python benchmarks/ur5e_task.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from drake_ibvs.diagram.robot import KNOT_LED, LED_POSITIONS_GRIPPER
+from drake_ibvs.diagram.ur5e import (
+    UR5E_CAMERAS,
+    UR5E_GOAL_Q,
+    UR5E_INITIAL_Q,
+    UR5E_JOINT_LIMITS,
+    ur5e_forward_kinematics,
+    ur5e_led_positions_from_q,
+)
+from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
+
+DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "ur5e_task.json"
+GAIN = 3.75
+PERIOD = 0.1
+EXPLORATION_RAD = 0.1
+
+
+def rig() -> CameraRig:
+    return CameraRig(
+        [PinholeCamera.from_pose(c.width, c.height, c.focal_length_px, c.xyz, c.rpy)
+         for c in UR5E_CAMERAS]
+    )
+
+
+def margin_px(cameras: CameraRig, points_W: np.ndarray) -> float:
+    """Smallest distance (px) of any point (..., 3) from any image border; < 0 = outside."""
+    uv, depth = cameras.project(np.asarray(points_W).reshape(-1, 3))
+    if np.any(depth <= 0):
+        return -np.inf
+    size = np.array([[c.width, c.height] for c in cameras.cameras], float)[:, None, :]
+    return float(np.min(np.minimum(uv + 0.5, size - 0.5 - uv)))
+
+
+def features(cameras: CameraRig, q: np.ndarray) -> np.ndarray:
+    """(4M,) stacked pixels of the LEDs at q."""
+    uv, _ = cameras.project(ur5e_led_positions_from_q(q))
+    return uv.ravel()
+
+
+def image_jacobian(cameras: CameraRig, q: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """(4M, 6) d features / d q by central differences."""
+    steps = h * np.eye(6)
+    return np.column_stack(
+        [(features(cameras, q + dq) - features(cameras, q - dq)) / (2 * h) for dq in steps]
+    )
+
+
+def _pose_error(T: np.ndarray, T_goal: np.ndarray) -> np.ndarray:
+    """(6,) translation and rotation vector (world axes) from T to T_goal."""
+    rotation = Rotation.from_matrix(T_goal[:3, :3] @ T[:3, :3].T).as_rotvec()
+    return np.concatenate([T_goal[:3, 3] - T[:3, 3], rotation])
+
+
+def geometric_jacobian(q: np.ndarray, h: float = 1e-7) -> np.ndarray:
+    """(6, 6) flange velocity (linear; angular, world axes) per joint rate."""
+    T = ur5e_forward_kinematics(q)
+    return np.column_stack(
+        [_pose_error(T, ur5e_forward_kinematics(q + h * e)) / h for e in np.eye(6)]
+    )
+
+
+def inverse_kinematics(T_goal: np.ndarray, q_start: np.ndarray) -> np.ndarray:
+    """Joint vector reaching the flange pose T_goal, by Newton's method from q_start."""
+    q = np.array(q_start, dtype=float)
+    for _ in range(50):
+        error = _pose_error(ur5e_forward_kinematics(q), T_goal)
+        if np.linalg.norm(error) < 1e-13:
+            return q
+        q = q + np.linalg.solve(geometric_jacobian(q), error)
+    raise RuntimeError(f"inverse kinematics did not converge (error {np.linalg.norm(error)})")
+
+
+def screw_path(q0: np.ndarray, q1: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n + 1, 4, 4) flange poses and (n + 1, 6) joint vectors along the straight path."""
+    T0, T1 = ur5e_forward_kinematics(q0), ur5e_forward_kinematics(q1)
+    knot_G = LED_POSITIONS_GRIPPER[KNOT_LED]
+    knot0, knot1 = T0[:3, :3] @ knot_G + T0[:3, 3], T1[:3, :3] @ knot_G + T1[:3, 3]
+    rotvec = Rotation.from_matrix(T1[:3, :3] @ T0[:3, :3].T).as_rotvec()
+    poses, qs = [], [np.asarray(q0, float)]
+    for k in range(n + 1):
+        t = k / n
+        T = np.eye(4)
+        T[:3, :3] = Rotation.from_rotvec(t * rotvec).as_matrix() @ T0[:3, :3]
+        T[:3, 3] = knot0 + t * (knot1 - knot0) - T[:3, :3] @ knot_G
+        poses.append(T)
+        if k > 0:
+            qs.append(inverse_kinematics(T, qs[-1]))
+    return np.array(poses), np.array(qs)
+
+
+def plain_ibvs(cameras: CameraRig, q0, q_goal, delay: int, duration: float) -> dict:
+    """Plain IBVS, exact J at the current q; features ``delay`` periods old."""
+    s_goal = features(cameras, q_goal)
+    q = np.asarray(q0, float)
+    history = [features(cameras, q)] * (delay + 1)
+    exit_time, smallest = None, np.inf
+    steps = int(round(duration / PERIOD))
+    for k in range(steps + 1):
+        m = margin_px(cameras, ur5e_led_positions_from_q(q))
+        smallest = min(smallest, m)
+        if m < 0 and exit_time is None:
+            exit_time = round(k * PERIOD, 10)
+        if k == steps or not np.isfinite(m):
+            break
+        history.append(features(cameras, q))
+        s = history[-1 - delay]
+        q = q - GAIN * PERIOD * np.linalg.pinv(image_jacobian(cameras, q)) @ (s - s_goal)
+    final = float(np.sqrt(np.mean((features(cameras, q) - s_goal) ** 2)))
+    return {"delay_periods": delay, "exit_time_s": exit_time, "min_margin_px": smallest,
+            "final_rms_error_px": final}
+
+
+def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
+    cameras = rig()
+    q0, q1 = UR5E_INITIAL_Q, UR5E_GOAL_Q
+    T0, T1 = ur5e_forward_kinematics(q0), ur5e_forward_kinematics(q1)
+    leds0, leds1 = ur5e_led_positions_from_q(q0), ur5e_led_positions_from_q(q1)
+    poses, qs = screw_path(q0, q1, path_steps)
+    path_leds = np.einsum("kij,mj->kmi", poses[:, :3, :3], LED_POSITIONS_GRIPPER) + poses[
+        :, None, :3, 3
+    ]
+    exploration = [q0 + sign * EXPLORATION_RAD * e for e in np.eye(6) for sign in (1, -1)]
+    manipulability = [np.sqrt(abs(np.linalg.det(geometric_jacobian(q) @ geometric_jacobian(q).T)))
+                      for q in qs]
+    lower, upper = UR5E_JOINT_LIMITS.T
+    return {
+        "initial_q": q0.tolist(),
+        "goal_q": q1.tolist(),
+        "knot_translation_mm": 1e3 * float(np.linalg.norm(leds1[KNOT_LED] - leds0[KNOT_LED])),
+        "flange_translation_mm": 1e3 * float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])),
+        "rotation_deg": float(np.degrees(
+            Rotation.from_matrix(T1[:3, :3] @ T0[:3, :3].T).magnitude())),
+        "margin_px": {
+            "initial": margin_px(cameras, leds0),
+            "goal": margin_px(cameras, leds1),
+            "straight_path": margin_px(cameras, path_leds),
+            "exploration": margin_px(cameras, np.array(
+                [ur5e_led_positions_from_q(q) for q in exploration])),
+        },
+        "path_steps": path_steps,
+        "path_ik_matches_goal_rad": float(np.abs(qs[-1] - q1).max()),
+        "path_min_manipulability": float(min(manipulability)),
+        "path_manipulability_at_ends": [float(manipulability[0]), float(manipulability[-1])],
+        "path_min_abs_sin_q3": float(np.abs(np.sin(qs[:, 2])).min()),
+        "path_min_abs_sin_q5": float(np.abs(np.sin(qs[:, 4])).min()),
+        "path_min_distance_to_limits_rad": float(np.min(np.minimum(qs - lower, upper - qs))),
+        "plain_ibvs": [plain_ibvs(cameras, q0, q1, delay, duration) for delay in (0, 1)],
+        "gain_per_s": GAIN,
+        "period_s": PERIOD,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
+    args = parser.parse_args()
+    result = measure()
+    print(json.dumps(result, indent=1))
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,113 @@
+# UR5e, case 1: a large pose discrepancy for the second arm, in the spirit of the paper's
+# Case 1 (Park & Chung 2003, Sec. IV-B, Fig. 7). The task and the cameras are
+# drake_ibvs.diagram.ur5e's constants (models/README.md, "UR5e task" and "UR5e cameras");
+# benchmarks/ur5e_task.py measures them (results/ur5e_task.json).
+#
+# The knot LED (LED 0) moves 343 mm and the gripper turns 69.8 deg (the paper's case 1: 366 mm,
+# 71 deg at the PUMA's wrist centre). Along the straight screw path between the two tool poses
+# every LED stays >= 27 px inside both images (36 px at the exploration poses), the elbow and
+# the wrist stay bent (|sin q3| >= 0.81, |sin q5| >= 0.59, manipulability >= 0.0195 m^3) and
+# every joint >= 0.94 rad inside its limit.
+#
+# Goal image and calibration correspondences as in paper-case1.
+#
+# The controller, exploration, estimator, planner and simulation sections are paper-case1's,
+# unchanged: the visual servo does not change with the arm.
+robot: ur5e
+name: ur5e-case1
+description: "UR5e: 343 mm / 70 deg, the gripper facing two cameras in front of the arm"
+# Elbow up, the arm reaching to +x, the gripper's approach axis towards the cameras.
+initial_q: [2.7065, -1.4606, 2.2004, 0.3990, 0.6320, -2.1874]
+goal_q: [2.8335, -2.0557, 1.9435, 0.0540, 1.2938, -2.0448]
+camera_period: 0.1
+# 300 x 300 pinhole cameras in front of the arm (= ur5e.UR5E_CAMERAS): both 1.0 m from the
+# fixation point (0.379, 0.126, 0.318) m, the centre of the LEDs over the straight path and the
+# exploration poses, 12 deg above it and +-14 deg to either side (baseline 0.474 m); fx = fy =
+# 590 px, the largest focal length, in steps of 10 px, that keeps every LED 25 px inside both
+# images at all those poses. The left camera is on the -y side.
+cameras:
+  - name: left
+    width: 300
+    height: 300
+    focal_length_px: 590.0
+    xyz: [1.328, -0.111, 0.526]
+    rpy: [-1.7803, 0.0, 1.3261]
+  - name: right
+    width: 300
+    height: 300
+    focal_length_px: 590.0
+    xyz: [1.328, 0.363, 0.526]
+    rpy: [-1.7803, 0.0, 1.8155]
+jacobian: rls
+features:
+  source: projected
+  noise_px: 3.0
+  seed: 0
+  respect_image_bounds: true
+  round_to_pixels: true
+plant:
+  # 5 ms: half the cost of 2 ms; the computed-torque servo tracks as well (benchmarks/README.md,
+  # "Plant time step"); 10 ms lost two of 20 acceptance runs.
+  time_step: 0.005
+  servo_natural_frequency: 30.0
+  servo_damping_ratio: 1.0
+controller:
+  # The paper gives neither its gain nor joint-velocity limits; its simulation is the ideal
+  # joint-velocity loop of eq. 12. With 3.75 1/s and no limits plain IBVS leaves the image in
+  # both cases as in Figs. 7a and 8a, and the planned runs converge in view; of the gains
+  # swept, 3.6, 3.75 and 3.9 do both; 3.5 leaves case 2 in view, 4 misses the case-1 planned
+  # target on two of five seeds (benchmarks/README.md, "simulation.py").
+  # With PUMA-like limits (--gain 2 --max-joint-velocity 1 1 1 2 2 2) plain IBVS stays in view.
+  gain: 3.75
+  # Near the goal the +-3 px noise, not the gain, sets the final joint error: the gain falls to
+  # 2 1/s there (lambda = 2 + 1.75 (1 - exp(-rms / 10 px))); at 3.75 throughout the case-1
+  # planned + broyden error was within 0.02 rad on 42 of 60 seeds, with this on 51 of 60, and
+  # the direct runs still leave the image (benchmarks/README.md, "simulation.py").
+  gain_at_goal: 2.0
+  gain_error_scale_px: 10.0
+  feedforward: true
+  max_joint_velocity: []
+  damping: 1.0
+exploration:
+  amplitude_rad: 0.1
+  # Not in the paper: when the features fall 25 px RMS behind s*(t) (an estimated J gone
+  # wrong), run the moves again and refit J, at most twice, 2 s of servo apart. On random
+  # tasks (built on paper-case1) it took the runs that converged in view from 459 to 471 of
+  # 500 and those that left the image from 27 to 15 (benchmarks/README.md, "tasks.py").
+  reexplore_tracking_error_px: 25.0
+  max_reexplorations: 2
+  reexplore_interval_s: 2.0
+estimator:
+  forgetting: 0.95
+  initial_covariance: 1.0e+6
+  # With U[-3, 3] px noise a secant over |dq| has ~2.5 / |dq| px/rad of noise per entry; the
+  # weakest singular value of the stereo Jacobian is 26-40 px/rad here, so short secants wreck
+  # J near the goal (benchmarks/README.md, "simulation.py": 1e-4 rad left 0.1 rad joint error).
+  min_joint_step: 0.05
+  # Rank-1 secant steps do not average the noise; a partial step (0.3) does, over ~3 updates.
+  broyden_step: 0.3
+  # Broyden from J = 0, as in the paper. The 0.3 steps leave the explored J at 0.51 of the
+  # finite differences; at +-3 px that converged in view on more random tasks (187 of 200)
+  # than the exact least-squares fit of the exploration (initial_fit: true, 176), whose weak
+  # singular values are inflated by the noise (3-4 times the true ones). Without noise, or
+  # with rendered features, the fit did better (benchmarks/README.md, "tasks.py").
+  initial_fit: false
+planner:
+  reference: planned
+  views: 6
+  method: ""            # "" = the planner's default estimator ("bundle"); or "linear"
+  knot_index: 0
+  exploration_views_as: extra_poses
+  max_extra_poses: 6     # the most distinct exploration views fix pi_inf; the others serve F
+  peak_feature_speed: 40.0
+  min_duration: 5.0
+  duration: 0.0         # 0 = from the image path length and peak_feature_speed
+simulation:
+  duration: 30.0
+  convergence_tolerance_px: 3.0
+  # Settled means a mean joint speed below 0.005 rad/s over 3 s: the weakest joint direction
+  # (wrist, ~36 px/rad) is invisible in the RMS image error (0.02 rad = 0.16 px RMS), and with
+  # 0.02 rad/s over 2 s the runs stopped while it was still settling (benchmarks/README.md,
+  # "Convergence test").
+  convergence_joint_speed: 0.005
+  convergence_hold_time: 3.0

@@ -1,0 +1,186 @@
+"""The UR5e arm: its published kinematic and dynamic constants, cameras and task poses.
+
+The second arm of the project, described like the PUMA-560 of :mod:`drake_ibvs.diagram.robot`:
+a standard-DH table, the URDF ``models/ur5e.urdf`` whose body frames are the modified-DH frames
+derived from it (body frame of ``linkI`` = standard DH frame I-1 turned by q_I about its z axis
+and moved d_I along it), the same LED gripper welded to the flange (standard DH frame 6, which
+here is the ``link6`` body frame, d6 = 0.0996 m out from the wrist-3 joint).
+``models/README.md`` ("UR5e") documents every number and its source. Like ``robot.py`` this is
+ground truth for the simulator, the metrics and the tests only.
+
+World = base: z up, origin on the floor under the joint-1 axis (the arm stands on the floor).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import FixedOffsetFrame
+
+from drake_ibvs.diagram.robot import (
+    GRIPPER_SDF,
+    JOINT_NAMES,
+    LED_NAMES,
+    LED_POSITIONS_GRIPPER,
+    LINK_NAMES,
+    WORKCELL_SDF,
+    CameraSpec,
+    RobotModel,
+    dh_transform,
+    model_path,
+)
+
+__all__ = [
+    "UR5E_CAMERAS",
+    "UR5E_COM",
+    "UR5E_DH_A",
+    "UR5E_DH_ALPHA",
+    "UR5E_DH_D",
+    "UR5E_EFFORT_LIMITS",
+    "UR5E_FIXATION_POINT",
+    "UR5E_GOAL_Q",
+    "UR5E_HOME_Q",
+    "UR5E_INERTIA",
+    "UR5E_INITIAL_Q",
+    "UR5E_JOINT_LIMITS",
+    "UR5E_MASS",
+    "UR5E_URDF",
+    "UR5E_VELOCITY_LIMITS",
+    "add_ur5e",
+    "ur5e_forward_kinematics",
+    "ur5e_led_positions_from_q",
+]
+
+UR5E_URDF = "ur5e.urdf"
+
+# --------------------------------------------------------------------------------------------
+# Kinematics: Universal Robots, "DH parameters for calculations of kinematics and dynamics"
+# (UR5e).  Standard DH, T_{i-1,i} = Rz(q_i) Tz(d_i) Tx(a_i) Rx(alpha_i), offsets zero.
+# --------------------------------------------------------------------------------------------
+UR5E_DH_A = np.array([0.0, -0.425, -0.3922, 0.0, 0.0, 0.0])
+UR5E_DH_D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])
+UR5E_DH_ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
+
+#: Joint ranges (rad) written in the URDF: +-360 deg (the datasheet's) on every joint but the
+#: elbow, which the forearm's collision with the upper arm keeps within +-180 deg in practice.
+UR5E_JOINT_LIMITS = np.array(
+    [[-2 * np.pi, 2 * np.pi], [-2 * np.pi, 2 * np.pi], [-np.pi, np.pi],
+     [-2 * np.pi, 2 * np.pi], [-2 * np.pi, 2 * np.pi], [-2 * np.pi, 2 * np.pi]]
+)
+#: Datasheet joint speed, 180 deg/s on every joint (rad/s).
+UR5E_VELOCITY_LIMITS = np.full(6, np.pi)
+#: Datasheet joint torques: size-3 joints 150 N m, size-1 wrist joints 28 N m.
+UR5E_EFFORT_LIMITS = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
+
+# --------------------------------------------------------------------------------------------
+# Dynamics: masses and centres of mass as published by Universal Robots (in the standard DH
+# frame of each link); inertia tensors about the centre of mass in the same frames, as
+# Universal Robots' ROS 2 description gives them (config/ur5e/physical_parameters.yaml,
+# "tensor", whose "rotation" is the DH link frame).
+# --------------------------------------------------------------------------------------------
+UR5E_MASS = np.array([3.761, 8.058, 2.846, 1.37, 1.3, 0.365])
+UR5E_COM = np.array(
+    [[0.0, -0.02561, 0.00193], [0.2125, 0.0, 0.11336], [0.15, 0.0, 0.0265],
+     [0.0, -0.0018, 0.01634], [0.0, 0.0018, 0.01634], [0.0, 0.0, -0.001159]]
+)
+#: (6, 6): ixx, iyy, izz, ixy, ixz, iyz (kg m^2) about the centre of mass, DH link frame.
+UR5E_INERTIA = np.array(
+    [[0.00700210, 0.00648091, 0.00657286, 0.00000073, -0.00001053, 0.00049994],
+     [0.01505885, 0.33388086, 0.33247207, -0.00005400, 0.00000563, -0.00000181],
+     [0.00399632, 0.07879254, 0.07848510, -0.00001365, 0.00137272, -0.00000660],
+     [0.00165491, 0.00135962, 0.00126279, -0.00000282, -0.00000438, 0.00010157],
+     [0.00135617, 0.00127827, 0.00096614, -0.00000274, 0.00000444, -0.00005048],
+     [0.00018694, 0.00018908, 0.00025756, 0.00000006, -0.00000017, -0.00000092]]
+)
+
+# --------------------------------------------------------------------------------------------
+# Poses (rad).
+# --------------------------------------------------------------------------------------------
+#: The arm upright (all links on the joint-1 axis): a singular pose, the zero of the drives.
+UR5E_HOME_Q = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
+#: The ``ur5e-case1`` task (models/README.md, "UR5e task"): elbow up, the gripper in front of
+#: the arm (+x) with its approach axis towards the cameras; the knot LED moves 343 mm and the
+#: gripper turns 69.8 deg, with the wrist (|sin q5| >= 0.59) and the elbow (|sin q3| >= 0.81)
+#: bent all along the straight path (benchmarks/ur5e_task.py).
+UR5E_INITIAL_Q = np.array([2.7065, -1.4606, 2.2004, 0.3990, 0.6320, -2.1874])
+UR5E_GOAL_Q = np.array([2.8335, -2.0557, 1.9435, 0.0540, 1.2938, -2.0448])
+
+# --------------------------------------------------------------------------------------------
+# Cameras (ground truth for the simulator; models/README.md, "UR5e cameras").
+# --------------------------------------------------------------------------------------------
+#: Two 300 x 300 px cameras, fx = fy = 590 px (vertical field of view 28.5 deg), 1.0 m in front
+#: of the fixation point, 12 deg above it (looking down), turned +-14 deg about the vertical
+#: (baseline 0.474 m); the left one on the -y side (image x = world +y).
+UR5E_CAMERAS: list[CameraSpec] = [
+    CameraSpec("left", 300, 300, 590.0, (1.328, -0.111, 0.526), (-1.7803, 0.0, 1.3261)),
+    CameraSpec("right", 300, 300, 590.0, (1.328, 0.363, 0.526), (-1.7803, 0.0, 1.8155)),
+]
+#: The point both cameras look at (m, world): the centre of the LEDs' bounding box over the
+#: straight path and the exploration poses.
+UR5E_FIXATION_POINT = (0.379, 0.126, 0.318)
+
+
+def ur5e_forward_kinematics(q: Sequence[float], n: int = 6) -> np.ndarray:
+    """Pose (4x4) of the UR5e's standard DH frame ``n`` (6: the flange) in the world (= base)."""
+    q = np.asarray(q, dtype=float)
+    if q.shape != (6,):
+        raise ValueError(f"q must have 6 joint angles, got shape {q.shape}")
+    T = np.eye(4)
+    for i in range(n):
+        T = T @ dh_transform(UR5E_DH_A[i], UR5E_DH_D[i], UR5E_DH_ALPHA[i], q[i])
+    return T
+
+
+def ur5e_led_positions_from_q(q: Sequence[float]) -> np.ndarray:
+    """World LED centres (5, 3) of the gripper on the UR5e flange (numpy only)."""
+    T = ur5e_forward_kinematics(q)
+    return LED_POSITIONS_GRIPPER @ T[:3, :3].T + T[:3, 3]
+
+
+def add_ur5e(
+    plant: MultibodyPlant, *, add_workcell: bool = False, parser: Parser | None = None
+) -> RobotModel:
+    """Parse the UR5e, weld its base to the world and the gripper to the flange (``link6``),
+    add the fixed frames ``dh1`` ... ``dh6``, optionally the work cell; call before
+    ``plant.Finalize()``.
+
+    The steps of ``robot.add_robot`` with the UR5e's file and DH table.  The URDF position
+    limits stay: ``initial_q`` and ``goal_q`` are inside them.  The work cell's table was placed
+    for the PUMA (on the -x side, top at 0.85 m): it is off by default here.
+    """
+    if plant.is_finalized():
+        raise ValueError("add_ur5e() needs a MultibodyPlant that is not finalized yet")
+    parser = parser or Parser(plant)
+    (arm,) = parser.AddModels(model_path(UR5E_URDF))
+    (gripper,) = parser.AddModels(model_path(GRIPPER_SDF))
+    workcell = None
+    if add_workcell:
+        (workcell,) = parser.AddModels(model_path(WORKCELL_SDF))
+    base_frame = plant.GetFrameByName("base_link", arm)
+    plant.WeldFrames(plant.world_frame(), base_frame, RigidTransform())
+    flange_frame = plant.GetFrameByName("link6", arm)
+    plant.WeldFrames(flange_frame, plant.GetFrameByName("gripper_base", gripper),
+                     RigidTransform())
+    dh_frames = []
+    for i, name in enumerate(LINK_NAMES):
+        X_BD = RigidTransform(  # noqa: N806
+            RotationMatrix.MakeXRotation(UR5E_DH_ALPHA[i]), [UR5E_DH_A[i], 0.0, 0.0]
+        )
+        dh_frames.append(
+            plant.AddFrame(FixedOffsetFrame(f"dh{i + 1}", plant.GetFrameByName(name, arm), X_BD))
+        )
+    return RobotModel(
+        arm=arm,
+        gripper=gripper,
+        workcell=workcell,
+        joints=[plant.GetJointByName(name, arm) for name in JOINT_NAMES],
+        base_frame=base_frame,
+        flange_frame=flange_frame,
+        tool_frame=plant.GetFrameByName("tool", gripper),
+        led_frames=[plant.GetFrameByName(name, gripper) for name in LED_NAMES],
+        dh_frames=dh_frames,
+    )

@@ -1,0 +1,179 @@
+"""The UR5e model (models/ur5e.urdf, drake_ibvs.diagram.ur5e) against its published numbers."""
+
+from __future__ import annotations
+
+from importlib.resources import files
+
+import numpy as np
+import pytest
+from pydrake.common.yaml import yaml_load_typed
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import RevoluteJoint
+
+from drake_ibvs.diagram import robot as R
+from drake_ibvs.diagram import ur5e as U
+from drake_ibvs.diagram.scenario import Scenario
+from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
+
+# Universal Robots' published UR5e values, typed again here so that the constants are checked.
+PUBLISHED_A = [0.0, -0.425, -0.3922, 0.0, 0.0, 0.0]
+PUBLISHED_D = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
+PUBLISHED_ALPHA = [np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0]
+PUBLISHED_MASS = [3.761, 8.058, 2.846, 1.37, 1.3, 0.365]
+
+
+@pytest.fixture(scope="module")
+def model():
+    plant = MultibodyPlant(0.0)
+    robot = U.add_ur5e(plant)
+    plant.Finalize()
+    return plant, robot, plant.CreateDefaultContext()
+
+
+def _numpy_dh(q: np.ndarray, n: int) -> np.ndarray:
+    """Standard-DH forward kinematics of the published table, written out independently."""
+    T = np.eye(4)
+    table = zip(PUBLISHED_A, PUBLISHED_D, PUBLISHED_ALPHA, q, strict=True)
+    for a, d, alpha, theta in list(table)[:n]:
+        ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+        T = T @ np.array(
+            [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0, sa, ca, d],
+             [0, 0, 0, 1]]
+        )
+    return T
+
+
+def test_constants_are_the_published_table():
+    np.testing.assert_array_equal(U.UR5E_DH_A, PUBLISHED_A)
+    np.testing.assert_array_equal(U.UR5E_DH_D, PUBLISHED_D)
+    np.testing.assert_array_equal(U.UR5E_DH_ALPHA, PUBLISHED_ALPHA)
+    np.testing.assert_array_equal(U.UR5E_MASS, PUBLISHED_MASS)
+
+
+def test_plant_has_six_joints_and_the_welded_gripper(model):
+    plant, robot, _ = model
+    assert plant.num_positions() == 6 and plant.num_velocities() == 6
+    assert plant.num_actuators() == 6
+    assert [j.name() for j in robot.joints] == list(R.JOINT_NAMES)
+    assert all(isinstance(j, RevoluteJoint) for j in robot.joints)
+    assert plant.num_positions(robot.gripper) == 0
+    assert robot.flange_frame.name() == "link6"
+    assert [f.name() for f in robot.dh_frames] == [f"dh{i}" for i in range(1, 7)]
+    for body in (plant.get_body(i) for i in plant.GetBodyIndices(robot.arm)):
+        assert not plant.GetCollisionGeometriesForBody(body)
+
+
+def test_forward_kinematics_matches_the_published_dh_table(model):
+    plant, robot, context = model
+    world = plant.world_frame()
+    rng = np.random.default_rng(5)
+    for q in rng.uniform(-2 * np.pi, 2 * np.pi, (100, 6)):
+        R.set_joint_positions(plant, context, robot, q)
+        X_WF = plant.CalcRelativeTransform(context, world, robot.flange_frame)  # noqa: N806
+        np.testing.assert_allclose(X_WF.GetAsMatrix4(), _numpy_dh(q, 6), atol=1e-9)
+        np.testing.assert_allclose(U.ur5e_forward_kinematics(q), _numpy_dh(q, 6), atol=1e-12)
+        for i, frame in enumerate(robot.dh_frames):
+            X_WD = plant.CalcRelativeTransform(context, world, frame)  # noqa: N806
+            np.testing.assert_allclose(X_WD.GetAsMatrix4(), _numpy_dh(q, i + 1), atol=1e-9)
+
+
+def test_zero_pose_is_the_arm_stretched_along_minus_x():
+    # At q = 0 the upper arm and forearm lie along -x at shoulder height; the wrist offsets
+    # d4 and d6 go along -y, d5 down the wrist-2 axis.
+    T = U.ur5e_forward_kinematics(np.zeros(6))  # noqa: N806
+    np.testing.assert_allclose(
+        T[:3, 3], [-0.425 - 0.3922, -0.1333 - 0.0996, 0.1625 - 0.0997], atol=1e-12
+    )
+
+
+def test_masses_centres_of_mass_and_inertias(model):
+    plant, robot, context = model
+    for i, name in enumerate(R.LINK_NAMES):
+        body = plant.GetBodyByName(name, robot.arm)
+        assert body.default_mass() == pytest.approx(PUBLISHED_MASS[i], abs=1e-12)
+        M_BBo_B = body.CalcSpatialInertiaInBodyFrame(context)  # noqa: N806
+        assert M_BBo_B.IsPhysicallyValid()
+        X_BD = robot.dh_frames[i].GetFixedPoseInBodyFrame()  # noqa: N806
+        M_DDo_D = M_BBo_B.ReExpress(X_BD.rotation().inverse()).Shift(  # noqa: N806
+            X_BD.rotation().inverse() @ X_BD.translation()
+        )
+        np.testing.assert_allclose(M_DDo_D.get_com(), U.UR5E_COM[i], atol=1e-12)
+        I_D = M_DDo_D.Shift(M_DDo_D.get_com()).CalcRotationalInertia().CopyToFullMatrix3()  # noqa: N806
+        ixx, iyy, izz, ixy, ixz, iyz = U.UR5E_INERTIA[i]
+        expected = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        np.testing.assert_allclose(I_D, expected, atol=1e-12)
+
+
+def test_joint_limits_are_as_written(model):
+    plant, robot, _ = model
+    for i, joint in enumerate(robot.joints):
+        np.testing.assert_allclose(joint.position_lower_limits(), [U.UR5E_JOINT_LIMITS[i, 0]])
+        np.testing.assert_allclose(joint.position_upper_limits(), [U.UR5E_JOINT_LIMITS[i, 1]])
+        np.testing.assert_allclose(joint.velocity_upper_limits(), [np.pi])  # 180 deg/s
+        actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices(robot.arm)[i])
+        assert actuator.joint().name() == joint.name()
+        assert actuator.effort_limit() == pytest.approx(U.UR5E_EFFORT_LIMITS[i])
+    np.testing.assert_allclose(
+        np.degrees(U.UR5E_JOINT_LIMITS[:, 1]), [360, 360, 180, 360, 360, 360]
+    )
+    np.testing.assert_array_equal(U.UR5E_JOINT_LIMITS[:, 0], -U.UR5E_JOINT_LIMITS[:, 1])
+    np.testing.assert_array_equal(U.UR5E_EFFORT_LIMITS, [150, 150, 150, 28, 28, 28])
+
+
+def test_gripper_leds_and_tool_on_the_flange(model):
+    plant, robot, context = model
+    world = plant.world_frame()
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(-np.pi, np.pi, (10, 6)):
+        R.set_joint_positions(plant, context, robot, q)
+        T = _numpy_dh(q, 6)  # noqa: N806
+        np.testing.assert_allclose(
+            R.led_positions(plant, context, robot),
+            R.LED_POSITIONS_GRIPPER @ T[:3, :3].T + T[:3, 3],
+            atol=1e-9,
+        )
+        np.testing.assert_allclose(
+            U.ur5e_led_positions_from_q(q), R.LED_POSITIONS_GRIPPER @ T[:3, :3].T + T[:3, 3],
+            atol=1e-12,
+        )
+        X_WT = plant.CalcRelativeTransform(context, world, robot.tool_frame)  # noqa: N806
+        np.testing.assert_allclose(X_WT.translation(), T[:3, :3] @ [0, 0, 0.09] + T[:3, 3],
+                                   atol=1e-9)
+
+
+def test_task_is_a_large_pose_discrepancy_in_view():
+    T0, T1 = (U.ur5e_forward_kinematics(q) for q in (U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q))  # noqa: N806
+    knot0, knot1 = (U.ur5e_led_positions_from_q(q)[R.KNOT_LED]
+                    for q in (U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q))
+    assert np.linalg.norm(knot1 - knot0) >= 0.300
+    cos_angle = (np.trace(T1[:3, :3] @ T0[:3, :3].T) - 1) / 2
+    assert np.degrees(np.arccos(cos_angle)) >= 60.0
+    cameras = CameraRig([PinholeCamera.from_pose(c.width, c.height, c.focal_length_px, c.xyz,
+                                                 c.rpy) for c in U.UR5E_CAMERAS])
+    for q in (U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q):
+        uv, depth = cameras.project(U.ur5e_led_positions_from_q(q))
+        assert np.all(depth > 0)
+        assert cameras.in_image(uv, margin_px=20.0).all()
+    # The left camera is the one on the -y side: image x grows with world y.
+    assert U.UR5E_CAMERAS[0].name == "left" and U.UR5E_CAMERAS[0].xyz[1] < U.UR5E_CAMERAS[1].xyz[1]
+    for q in (U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q):
+        assert np.all(q > U.UR5E_JOINT_LIMITS[:, 0]) and np.all(q < U.UR5E_JOINT_LIMITS[:, 1])
+        assert abs(np.sin(q[4])) > 0.5 and abs(np.sin(q[2])) > 0.5  # wrist and elbow bent
+
+
+def test_proposed_scenario_holds_the_task_and_cameras():
+    text = files("drake_ibvs.diagram").joinpath("scenarios", "ur5e-case1.yaml").read_text()
+    lines = text.splitlines()
+    assert "robot: ur5e" in lines
+    # The scenario loader does not know the robot key yet: load the rest of the file.
+    scenario = yaml_load_typed(
+        schema=Scenario, data="\n".join(line for line in lines if line != "robot: ur5e")
+    ).validate()
+    np.testing.assert_array_equal(scenario.initial_q, U.UR5E_INITIAL_Q)
+    np.testing.assert_array_equal(scenario.goal_q, U.UR5E_GOAL_Q)
+    for config, spec in zip(scenario.cameras, U.UR5E_CAMERAS, strict=True):
+        assert config.name == spec.name
+        assert (config.width, config.height) == (spec.width, spec.height)
+        assert config.focal_length_px == spec.focal_length_px
+        np.testing.assert_array_equal(config.xyz, spec.xyz)
+        np.testing.assert_array_equal(config.rpy, spec.rpy)
