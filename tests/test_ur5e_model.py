@@ -7,8 +7,13 @@ from importlib.resources import files
 import numpy as np
 import pytest
 from pydrake.common.yaml import yaml_load_typed
-from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.multibody.tree import RevoluteJoint
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ibvs.diagram import robot as R
 from drake_ibvs.diagram import ur5e as U
@@ -177,3 +182,56 @@ def test_proposed_scenario_holds_the_task_and_cameras():
         assert config.focal_length_px == spec.focal_length_px
         np.testing.assert_array_equal(config.xyz, spec.xyz)
         np.testing.assert_array_equal(config.rpy, spec.rpy)
+
+
+@pytest.mark.parametrize("q", [U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q], ids=["initial", "goal"])
+def test_task_poses_are_held_in_a_discrete_plant(q):
+    # Gravity compensation at the scenario's plant step (5 ms), URDF limits kept: nothing moves.
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.005)
+    robot = U.add_ur5e(plant)
+    plant.Finalize()
+    context = plant.CreateDefaultContext()
+    R.set_joint_positions(plant, context, robot, q)
+    tau = -plant.CalcGravityGeneralizedForces(context)
+    assert np.all(np.abs(tau) < 0.5 * U.UR5E_EFFORT_LIMITS)
+    source = builder.AddSystem(ConstantVectorSource(tau))
+    builder.Connect(source.get_output_port(), plant.get_actuation_input_port())
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    R.set_joint_positions(plant, plant_context, robot, q)
+    simulator.AdvanceTo(0.5)
+    np.testing.assert_allclose(plant.GetPositions(plant_context), q, atol=1e-6)
+
+
+def test_computed_torque_servo_tracks_a_move_across_the_task():
+    # The diagram's servo law (InverseDynamicsController, wn = 30 rad/s, zeta = 1) on this
+    # model, 5 ms steps: a 2 s joint-space ramp from initial_q to goal_q is tracked closely.
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.005)
+    robot = U.add_ur5e(plant)
+    plant.Finalize()
+    control_plant = MultibodyPlant(0.0)
+    U.add_ur5e(control_plant)
+    control_plant.Finalize()
+    wn = 30.0
+    servo = builder.AddSystem(
+        InverseDynamicsController(control_plant, [wn**2] * 6, [0.0] * 6, [2 * wn] * 6, False)
+    )
+    q0, q1, duration = U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q, 2.0
+    times = [0.0, duration, duration + 1.0]
+    ramp = PiecewisePolynomial.FirstOrderHold(times, np.column_stack([q0, q1, q1]))
+    desired = builder.AddSystem(TrajectorySource(ramp, output_derivative_order=1))
+    builder.Connect(plant.get_state_output_port(robot.arm), servo.get_input_port_estimated_state())
+    builder.Connect(desired.get_output_port(), servo.get_input_port_desired_state())
+    builder.Connect(servo.get_output_port_control(), plant.get_actuation_input_port(robot.arm))
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    R.set_joint_positions(plant, plant_context, robot, q0)
+    worst = 0.0
+    for t in np.arange(0.1, duration + 1.0, 0.1):
+        simulator.AdvanceTo(t)
+        error = plant.GetPositions(plant_context) - ramp.value(t).ravel()
+        worst = max(worst, float(np.abs(error).max()))
+    assert worst < 3e-3  # rad (1.7e-3 measured)
+    np.testing.assert_allclose(plant.GetPositions(plant_context), q1, atol=1e-4)
