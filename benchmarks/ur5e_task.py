@@ -15,11 +15,15 @@ Drake loop:
   model at the current q): q_{k+1} = q_k - lambda dt J^+ (s - s*), lambda = 3.75 1/s,
   dt = 0.1 s, with the features of the current q (``delay 0``, the classic law) and with
   those of the previous camera period (``delay 1``, as the sampled loop of the Drake diagram
-  sees them); the first time an LED leaves an image, and the smallest margin.
+  sees them); the first time an LED leaves an image, and the smallest margin;
+* with ``--render``: the arm and the gripper rendered by ``RenderEngineVtk`` with the two
+  cameras at the initial pose, the goal and three poses of the straight path, the LEDs
+  extracted as the diagram's rendered features are, and compared with their projections
+  (which LEDs are found, how far each centroid is from the projected centre).
 
 Writes ``benchmarks/results/ur5e_task.json``::
 
-    python benchmarks/ur5e_task.py
+    python benchmarks/ur5e_task.py --render
 """
 
 from __future__ import annotations
@@ -183,11 +187,65 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
     }
 
 
+def render_check(fractions=(0.0, 0.25, 0.5, 0.75, 1.0), path_steps: int = 60) -> list[dict]:
+    """Rendered LEDs vs their projections at poses of the straight path (module docstring)."""
+    from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_ibvs.diagram.robot import LED_COLORS
+    from drake_ibvs.diagram.ur5e import add_ur5e
+    from drake_ibvs.systems.stereo_feature_extractor import (
+        StereoFeatureExtractor,
+        make_rgbd_sensor,
+    )
+
+    cameras = rig()
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    robot = add_ur5e(plant, add_workcell=True)
+    plant.Finalize()
+    scene_graph.AddRenderer("renderer", MakeRenderEngineVtk(RenderEngineVtkParams()))
+    sensors = [
+        builder.AddSystem(make_rgbd_sensor(cam, scene_graph.world_frame_id(), "renderer"))
+        for cam in cameras.cameras
+    ]
+    for sensor in sensors:
+        builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    extractor = StereoFeatureExtractor(LED_COLORS, PERIOD)
+    _, qs = screw_path(UR5E_INITIAL_Q, UR5E_GOAL_Q, path_steps)
+    rows = []
+    for fraction in fractions:
+        q = qs[int(round(fraction * path_steps))]
+        plant.SetPositions(plant_context, robot.arm, q)
+        images = [s.color_image_output_port().Eval(s.GetMyContextFromRoot(context)).data
+                  for s in sensors]
+        found, seen = extractor.extract(*images)
+        projected = features(cameras, q)
+        error = np.linalg.norm((found - projected).reshape(-1, 2), axis=1)  # (2M,)
+        seen = seen.astype(bool)
+        rows.append({
+            "path_fraction": fraction,
+            "leds_found": int(seen.sum()),
+            "leds_missing": [f"{('left', 'right')[i // 5]} led{i % 5}"
+                             for i in np.flatnonzero(~seen)],
+            "max_centroid_error_px": float(error[seen].max()) if seen.any() else None,
+        })
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
+    parser.add_argument("--render", action="store_true",
+                        help="also render the LEDs at five poses of the path (RenderEngineVtk)")
     args = parser.parse_args()
     result = measure()
+    if args.render:
+        result["rendered"] = render_check()
     print(json.dumps(result, indent=1))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")
