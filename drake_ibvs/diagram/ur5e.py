@@ -100,7 +100,8 @@ UR5E_INERTIA = np.array(
 # --------------------------------------------------------------------------------------------
 # Poses (rad).
 # --------------------------------------------------------------------------------------------
-#: The arm upright (all links on the joint-1 axis): a singular pose, the zero of the drives.
+#: The arm upright (upper arm and forearm vertical), UR's usual home: singular (q3 = 0, the
+#: elbow stretched).
 UR5E_HOME_Q = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
 #: The ``ur5e-case1`` task (models/README.md, "UR5e task"): elbow up, the gripper in front of
 #: the arm (+x) with its approach axis towards the cameras; the knot LED moves 343 mm and the
