@@ -15,8 +15,9 @@ from collections.abc import Sequence
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station import ur5e
 
-__all__ = ["ARMS", "Arm", "PUMA560", "arm_named", "dh_transform"]
+__all__ = ["ARMS", "PUMA560", "UR5E", "Arm", "arm_named", "dh_transform"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,6 +31,9 @@ class Arm:
             Rx(alpha_i) (m, m, rad).
         joint_limits: (6, 2) rad, the limits written in the URDF.
         base_link, flange_link: the URDF links welded to the world and to the gripper.
+        workcell: the static work cell (``workcell.sdf``) is laid out around this arm.
+        keep_position_limits: the plant enforces the URDF's joint limits (see
+            :func:`drake_ibvs.station.robot.add_robot`).
     """
 
     name: str
@@ -40,6 +44,8 @@ class Arm:
     joint_limits: tuple[tuple[float, float], ...]
     base_link: str = "base_link"
     flange_link: str = "link6"
+    workcell: bool = False
+    keep_position_limits: bool = True
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -88,10 +94,24 @@ PUMA560 = Arm(
             [[-160, 160], [-45, 225], [-225, 45], [-110, 170], [-100, 100], [-266, 266]]
         )
     ),
+    # The paper's scenarios start at q5 = 111.6 deg, beyond the PUMA's +-100 deg.
+    workcell=True,
+    keep_position_limits=False,
+)
+
+#: Universal Robots UR5e: its published DH table; +-360 deg on every joint but the elbow,
+#: which the forearm keeps within +-180 deg (models/README.md, "UR5e").
+UR5E = Arm(
+    name="ur5e",
+    urdf=ur5e.UR5E_URDF,
+    dh_a=tuple(float(v) for v in ur5e.UR5E_DH_A),
+    dh_d=tuple(float(v) for v in ur5e.UR5E_DH_D),
+    dh_alpha=tuple(float(v) for v in ur5e.UR5E_DH_ALPHA),
+    joint_limits=tuple((float(lo), float(hi)) for lo, hi in ur5e.UR5E_JOINT_LIMITS),
 )
 
 #: The arms by the scenario's ``robot`` name.
-ARMS: dict[str, Arm] = {PUMA560.name: PUMA560}
+ARMS: dict[str, Arm] = {arm.name: arm for arm in (PUMA560, UR5E)}
 
 
 def arm_named(name: str) -> Arm:

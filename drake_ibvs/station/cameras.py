@@ -37,6 +37,10 @@ class PinholeCameraConfig:
     xyz: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
+    def __post_init__(self) -> None:
+        self.xyz = [float(v) for v in self.xyz]
+        self.rpy = [float(v) for v in self.rpy]
+
     def validate(self, where: str) -> None:
         """Raise :class:`DrakeIbvsError` naming ``where`` on a bad value."""
         if self.width < 2 or self.height < 2:
@@ -104,10 +108,18 @@ def look_at(
 #: points in all scenario poses; baseline 0.507 m, vergence 28 deg.
 DEFAULT_RIGS: dict[str, tuple[PinholeCameraConfig, PinholeCameraConfig]] = {
     "puma560": (
-        PinholeCameraConfig("left", 300, 300, 700.0, [-0.88, -0.18, 1.0], [-1.3164, 0.0, -1.5708]),
-        PinholeCameraConfig("right", 300, 300, 700.0, [-0.75, -0.67, 1.0], [-1.3161, 0.0, -1.0579]),
+        PinholeCameraConfig("left", 300, 300, 700.0, [-0.88, -0.18, 1.0], [-1.3164, 0, -1.5708]),
+        PinholeCameraConfig("right", 300, 300, 700.0, [-0.75, -0.67, 1.0], [-1.3161, 0, -1.0579]),
     ),
-}  # fmt: skip
+    # UR5e (models/README.md, "UR5e cameras"): 300 x 300 px, fx = fy = 590 px (vertical field
+    # of view 28.5 deg), 1.0 m in front of the fixation point (0.379, 0.126, 0.318) m, 12 deg
+    # above it (looking down), turned +-14 deg about the vertical (baseline 0.474 m); the left
+    # one on the -y side (image x = world +y).
+    "ur5e": (
+        PinholeCameraConfig("left", 300, 300, 590.0, [1.328, -0.111, 0.526], [-1.7803, 0, 1.3261]),
+        PinholeCameraConfig("right", 300, 300, 590.0, [1.328, 0.363, 0.526], [-1.7803, 0, 1.8155]),
+    ),
+}
 #: The point the PUMA-560's default cameras look at (m, world).
 PUMA560_FIXATION_POINT = (0.12, -0.18, 1.26)
 

@@ -97,19 +97,23 @@ def add_robot(
     plant: MultibodyPlant,
     arm: Arm = PUMA560,
     *,
-    add_workcell: bool = True,
-    keep_position_limits: bool = False,
+    add_workcell: bool | None = None,
+    keep_position_limits: bool | None = None,
     parser: Parser | None = None,
 ) -> RobotModel:
     """Parse the arm, weld its base to the world and the gripper to its flange, and
     (optionally) add the static work cell. Call before ``plant.Finalize()``.
 
-    ``keep_position_limits``: False (default) removes the joint position limits from the
-    plant, because the paper's scenarios start at q5 = 111.6 deg, beyond the PUMA's +-100 deg,
-    and a discrete ``MultibodyPlant`` enforces URDF limits as constraints (it throws joint 5
-    across its range within 10 ms). True keeps the limits written in the model file. Velocity
-    limits are informative only (Drake does not enforce them); effort limits are enforced.
+    ``add_workcell`` and ``keep_position_limits`` default to the arm's (``Arm``). Without
+    position limits the plant moves freely: the paper's scenarios start at q5 = 111.6 deg,
+    beyond the PUMA's +-100 deg, and a discrete ``MultibodyPlant`` enforces URDF limits as
+    constraints (it throws joint 5 across its range within 10 ms). Velocity limits are
+    informative only (Drake does not enforce them); effort limits are enforced.
     """
+    add_workcell = arm.workcell if add_workcell is None else add_workcell
+    keep_position_limits = (
+        arm.keep_position_limits if keep_position_limits is None else keep_position_limits
+    )
     if plant.is_finalized():
         raise ValueError("add_robot() needs a MultibodyPlant that is not finalized yet")
     parser = parser or Parser(plant)
