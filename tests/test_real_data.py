@@ -1,0 +1,124 @@
+"""The real-data benchmark's ground truth and measurement (benchmarks/real_data.py), on a few
+pairs of OpenCV's stereo chessboard."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry import plan_trajectory
+from drake_ibvs.testing import real_data
+
+BENCHMARK = Path(__file__).resolve().parents[1] / "benchmarks" / "real_data.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("real_data_benchmark", BENCHMARK)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def board() -> tuple[np.ndarray, real_data.CalibratedRig]:
+    corners, size = real_data.load_chessboard_corners()
+    return corners, real_data.calibrate_chessboard_rig(corners, size)
+
+
+def test_calibration_reprojects_the_measured_corners(board) -> None:
+    corners, rig = board
+    assert rig.rms_px < 1.0
+    assert rig.distortion[0, 0] < -0.2  # the strong barrel distortion of the sample rig
+    errors = np.array(
+        [
+            np.linalg.norm(rig.project(rig.board_points(p, np.arange(54))) - corners[p], axis=-1)
+            for p in range(len(corners))
+        ]
+    )
+    assert np.median(errors) < 0.5 and errors.max() < 6.0
+
+
+def test_pairs_and_the_known_large_turn(board) -> None:
+    corners, rig = board
+    pairs = [(i, j) for i in range(13) for j in range(i + 1, 13) if rig.rotation_deg(i, j) >= 20]
+    assert len(pairs) == 72
+    # left11 -> left13 (poses 9 and 11): the turn the two-pose plan underestimates
+    assert rig.rotation_deg(9, 11) == pytest.approx(48.6, abs=0.3)
+    assert rig.rotation_deg(9, 11) == pytest.approx(rig.rotation_deg(11, 9))
+
+
+def test_true_views_start_and_end_at_the_measured_corners(board) -> None:
+    corners, rig = board
+    indices = real_data.chessboard_gripper_indices()
+    truth = rig.true_views(9, 11, indices, views=6)
+    assert truth.shape == (7, 2, 6, 2)
+    assert np.abs(truth[0] - corners[9][:, indices]).max() < 3.0
+    assert np.abs(truth[-1] - corners[11][:, indices]).max() < 3.0
+    # the knot point moves on a straight 3-D line: its midpoint view is the midpoint's image
+    start, end = rig.board_points(9, indices[:1]), rig.board_points(11, indices[:1])
+    np.testing.assert_allclose(truth[3][:, 0], rig.project((start + end) / 2)[:, 0], atol=1e-9)
+
+
+def test_plan_arguments_hold_pixels_only_and_no_duplicate_gripper_corners(board) -> None:
+    corners, _ = board
+    extra = (0, 1, 2, 3, 4, 5)
+    args = real_data.chessboard_plan_arguments(corners, 9, 11, extra)
+    assert args["initial"].shape == args["goal"].shape == (2, 6, 2)
+    assert args["extra_poses"].shape == (6, 2, 6, 2)
+    assert args["calibration"].shape == (2, 13 * 54 - 6 * 8, 2)
+    np.testing.assert_array_equal(args["initial"], corners[9][:, [0, 8, 53, 45, 21, 33]])
+    with pytest.raises(DrakeIbvsError, match="different"):
+        real_data.chessboard_plan_arguments(corners, 9, 9)
+
+
+def test_extra_poses_follow_the_goal_cyclically(bench) -> None:
+    assert bench.chessboard_extra_poses(6, 2, 11, 13) == (12, 0, 1, 3, 4, 5)
+    assert bench.chessboard_extra_poses(0, 2, 11, 13) == ()
+
+
+def test_one_pair_is_measured_for_each_setting(bench) -> None:
+    job = {
+        "dataset": "chessboard",
+        "path": str(real_data.CHESSBOARD_CORNERS),
+        "pair": (9, 11),
+        "planner": "drake_ibvs.geometry:plan_trajectory",
+        "methods": ["bundle"],
+        "views": 6,
+        "extra_poses": [0, 6],
+    }
+    records = bench.run_job(job)
+    assert [(r["case"], r["extra_poses"]) for r in records] == [("11->13", 0), ("11->13", 6)]
+    with_poses = records[1]
+    assert with_poses["outcome"] in ("warned", "silent")
+    # six extra poses fix the board's motion: the issue's acceptance bound
+    assert with_poses["angle_error_deg"] < 3.0
+    assert with_poses["view_error_px"] < 10.0
+    rows = bench.summarise(records)
+    assert [row["extra_poses"] for row in rows] == [0, 6]
+    assert all(row["cases"] == 1 for row in rows)
+    assert "bundle" in bench.format_table(rows)
+
+
+def test_outcomes_of_a_stand_in_planner(bench, board) -> None:
+    corners, rig = board
+    args = real_data.chessboard_plan_arguments(corners, 9, 11, (0, 1, 2, 3, 4, 5))
+    truth = rig.true_views(9, 11, real_data.chessboard_gripper_indices(), 6)
+
+    def refuses(**_):
+        raise DrakeIbvsError("refused")
+
+    def crashes(**_):
+        raise ValueError("bug")
+
+    assert bench.measure_plan(refuses, args, "full", 48.6, truth)["outcome"] == "raised"
+    assert bench.measure_plan(crashes, args, "full", 48.6, truth)["outcome"] == "crashed"
+    record = bench.measure_plan(plan_trajectory, args, "full", 48.6, truth)
+    assert record["outcome"] in ("warned", "silent", "raised")
+    assert bench.load_planner("drake_ibvs.geometry:plan_trajectory") is plan_trajectory
