@@ -45,7 +45,7 @@ from drake_ibvs.errors import DrakeIbvsError  # noqa: E402
 from drake_ibvs.testing import real_data  # noqa: E402
 
 DEFAULT_METHODS = ("linear", "reprojection", "full", "bundle")
-DEFAULT_DATASETS = ("chessboard",)
+DEFAULT_DATASETS = ("chessboard", "turntable")
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "real_data.json"
 DEFAULT_TURNTABLE = Path(__file__).resolve().parent / "data" / "dinosaur"
 #: Pairs of the chessboard that turn at least this much (the issue's 72 pairs).
@@ -111,6 +111,7 @@ def measure_plan(
         "outcome": "warned" if messages else "silent",
         "planned_deg": planned_deg,
         "angle_error_deg": abs(planned_deg - true_deg),
+        "kind": getattr(result, "kind", None),
         "latency_ms": latency,
     }
     if truth is not None:
@@ -368,7 +369,10 @@ def run_jobs(jobs: list[dict[str, Any]], processes: int) -> list[dict[str, Any]]
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument(
-        "--datasets", nargs="+", default=list(DEFAULT_DATASETS), choices=DEFAULT_DATASETS
+        "--datasets",
+        nargs="+",
+        choices=DEFAULT_DATASETS,
+        help="default: both; the turntable is left out (with a note) when its files are absent",
     )
     p.add_argument("--methods", nargs="+", default=list(DEFAULT_METHODS))
     p.add_argument(
@@ -405,13 +409,30 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = parse_args(argv)
+    try:
+        return run(parse_args(argv))
+    except DrakeIbvsError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure every case of `args`, write the JSON and print the table."""
     common = {
         "planner": args.planner,
         "methods": args.methods,
         "views": args.views,
         "extra_poses": args.extra_poses,
     }
+    skipped = {}
+    if args.datasets is None:
+        args.datasets = list(DEFAULT_DATASETS)
+        try:
+            real_data.load_turntable(args.turntable)
+        except DrakeIbvsError as error:
+            args.datasets.remove("turntable")
+            skipped["turntable"] = str(error)
+            print(f"turntable left out: {error}", file=sys.stderr)
     jobs: list[dict[str, Any]] = []
     if "chessboard" in args.datasets:
         jobs += [{**common, **job} for job in chessboard_cases(args.chessboard, args.quick)]
@@ -434,6 +455,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             "min_rotation_deg": MIN_ROTATION_DEG,
             "bad_angle_deg": BAD_ANGLE_DEG,
             "chessboard_gripper_cells": real_data.CHESSBOARD_GRIPPER_CELLS,
+            "turntable": {
+                "steps": real_data.TURNTABLE_STEPS,
+                "stride": real_data.TURNTABLE_STRIDE,
+                "min_points": real_data.TURNTABLE_MIN_POINTS,
+                "max_points": real_data.TURNTABLE_MAX_POINTS,
+            },
         },
         "environment": {
             "python": platform.python_version(),
@@ -442,6 +469,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "cpus": os.cpu_count(),
         },
         "wall_time_s": wall,
+        "skipped": skipped,
         "summary": rows,
         "records": records,
     }

@@ -4,11 +4,13 @@ pairs of OpenCV's stereo chessboard."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.io import savemat
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry import plan_trajectory
@@ -122,3 +124,86 @@ def test_outcomes_of_a_stand_in_planner(bench, board) -> None:
     record = bench.measure_plan(plan_trajectory, args, "full", 48.6, truth)
     assert record["outcome"] in ("warned", "silent", "raised")
     assert bench.load_planner("drake_ibvs.geometry:plan_trajectory") is plan_trajectory
+
+
+# --------------------------------------------------------------------------- turntable
+
+
+def _write_turntable(folder: Path, frames: int = 12, step_deg: float = 10.0) -> np.ndarray:
+    """A synthetic turntable sequence in the dinosaur's file format; returns `(F, 3, 4)` P."""
+    rng = np.random.default_rng(3)
+    K = np.array([[800.0, 0.0, 320.0], [0.0, 800.0, 240.0], [0.0, 0.0, 1.0]])
+    cameras = []
+    for f in range(frames):
+        turn = real_data.Rotation.from_euler("y", f * step_deg, degrees=True).as_matrix()
+        R = real_data.Rotation.from_euler("x", 20, degrees=True).as_matrix() @ turn
+        cameras.append(K @ np.hstack([R, np.array([[0.0], [0.0], [4.0]])]))
+    cameras = np.array(cameras)
+    points = rng.uniform(-1, 1, (60, 3))
+    homogeneous = np.hstack([points, np.ones((60, 1))])
+    pixels = np.einsum("fij,tj->tfi", cameras, homogeneous)
+    pixels = pixels[..., :2] / pixels[..., 2:]
+    # tracks 0-29 are seen in every frame, the others in frames 0-2 only
+    pixels[30:, 3:] = -1.0
+    np.savetxt(folder / real_data.TURNTABLE_TRACKS, pixels.reshape(60, -1), fmt="%.6f")
+    cell = np.empty((1, frames), dtype=object)
+    for f in range(frames):
+        cell[0, f] = cameras[f]
+    savemat(folder / real_data.TURNTABLE_CAMERAS, {"P": cell})
+    return cameras
+
+
+def test_turntable_loader_reads_tracks_and_cameras(tmp_path) -> None:
+    cameras = _write_turntable(tmp_path)
+    sequence = real_data.load_turntable(tmp_path)
+    np.testing.assert_allclose(sequence.cameras, cameras)
+    assert sequence.tracks.shape == (60, 12, 2)
+    assert sequence.seen[:30].all() and not sequence.seen[30:, 3:].any()
+    with pytest.raises(DrakeIbvsError, match="dino_Ps.mat"):
+        real_data.load_turntable(tmp_path / "absent")
+
+
+def test_turntable_windows_and_their_truth(tmp_path) -> None:
+    _write_turntable(tmp_path)
+    sequence = real_data.load_turntable(tmp_path)
+    windows = real_data.turntable_windows(sequence)
+    assert windows == [(a, 2) for a in (0, 2, 4, 6, 8)] + [(a, 4) for a in (0, 2, 4, 6)]
+    window = real_data.turntable_window(sequence, 2, 4, views=6, max_points=20)
+    assert window.initial.shape == window.goal.shape == (2, 20, 2)
+    assert window.calibration.shape == (2, 10, 2)  # tracks 0-29 seen in frames 2, 3, less 20
+    assert window.true_deg == pytest.approx(40.0, abs=1e-6)
+    # exact data: the straight-path views start and end at the measured tracks
+    np.testing.assert_allclose(window.true_views[0], window.initial, atol=1e-6)
+    np.testing.assert_allclose(window.true_views[-1], window.goal, atol=1e-6)
+
+
+def test_turntable_window_is_measured(bench, tmp_path) -> None:
+    _write_turntable(tmp_path)
+    job = {
+        "dataset": "turntable",
+        "path": str(tmp_path),
+        "window": (0, 2),
+        "planner": "drake_ibvs.geometry:plan_trajectory",
+        "methods": ["full"],
+        "views": 6,
+        "extra_poses": [0],
+    }
+    (record,) = bench.run_job(job)
+    assert record["case"] == "a=0 n=2" and record["points"] == 30
+    assert record["true_deg"] == pytest.approx(20.0, abs=1e-6)
+    assert record["outcome"] in ("raised", "warned", "silent")
+    if record["outcome"] != "raised":
+        # noise-free: the eigenvalue angle is a projective invariant, critical motion or not
+        assert record["angle_error_deg"] < 1e-3
+
+
+def test_missing_turntable_is_left_out_of_the_default_run(bench, tmp_path, capsys) -> None:
+    out = tmp_path / "real.json"
+    args = ["--quick", "--methods", "linear", "--extra-poses", "0", "--output", str(out)]
+    code = bench.main([*args, "--turntable", str(tmp_path / "absent")])
+    assert code == 0
+    assert "turntable left out" in capsys.readouterr().err
+    document = json.loads(out.read_text())
+    assert set(document["skipped"]) == {"turntable"}
+    assert {row["dataset"] for row in document["summary"]} == {"chessboard"}
+    assert bench.main(["--datasets", "turntable", "--turntable", str(tmp_path / "absent")]) == 2

@@ -190,3 +190,183 @@ def chessboard_plan_arguments(
         "extra_poses": corners[list(extra)][:, :, indices].reshape(len(extra), 2, len(indices), 2),
         "calibration": calibration,
     }
+
+
+# --------------------------------------------------------------------------- turntable
+
+#: The file names of a turntable sequence in the Oxford VGG "dinosaur" format: one row per
+#: track, x y per frame (-1 -1 where unseen), and a MATLAB file with the 3 x 4 cameras `P`.
+TURNTABLE_TRACKS = "viff.xy"
+TURNTABLE_CAMERAS = "dino_Ps.mat"
+#: The protocol's turns, in frames (10 deg each on the dinosaur: 20 and 40 deg).
+TURNTABLE_STEPS = (2, 4)
+#: Every this-many-th start frame a; a window needs this many points in all four frames, and
+#: at most TURNTABLE_MAX_POINTS of them (evenly spread over the tracks) are the gripper.
+TURNTABLE_STRIDE = 2
+TURNTABLE_MIN_POINTS = 19
+TURNTABLE_MAX_POINTS = 40
+
+
+@dataclass(frozen=True)
+class TurntableSequence:
+    """Tracked points of a real turntable sequence and its known cameras.
+
+    Attributes:
+        tracks: `(T, F, 2)` pixels of T tracks in F frames, NaN where a track is unseen.
+        cameras: `(F, 3, 4)` the sequence's projection matrices.
+    """
+
+    tracks: np.ndarray
+    cameras: np.ndarray
+
+    @property
+    def seen(self) -> np.ndarray:
+        """`(T, F)` whether each track is seen in each frame."""
+        return ~np.isnan(self.tracks[..., 0])
+
+    def pose(self, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """`(3, 3)` R and `(3,)` t of camera `frame` (P ~ K [R | t], RQ decomposition)."""
+        P = self.cameras[frame]
+        K, R = _rq(P[:, :3])
+        t = np.linalg.solve(K, P[:, 3])
+        if np.linalg.det(R) < 0:
+            R, t = -R, -t
+        return R, t
+
+    def motion(self, start: int, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """The object's motion `(A, b)` in the world frame, X -> A X + b, that makes frame
+        `start + step` see what frame `start` would see of the moved object."""
+        R0, t0 = self.pose(start)
+        R1, t1 = self.pose(start + step)
+        return R0.T @ R1, R0.T @ (t1 - t0)
+
+    def triangulate(self, track_ids: np.ndarray) -> np.ndarray:
+        """`(M, 3)` world points of the tracks, from every frame that sees them (DLT)."""
+        points = []
+        for track in track_ids:
+            frames = np.flatnonzero(self.seen[track])
+            rows = []
+            for f in frames:
+                u, v = self.tracks[track, f]
+                P = self.cameras[f]
+                rows += [u * P[2] - P[0], v * P[2] - P[1]]
+            X = np.linalg.svd(np.array(rows))[2][-1]
+            points.append(X[:3] / X[3])
+        return np.array(points).reshape(-1, 3)
+
+
+def _rq(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """M = K R with K upper triangular (positive diagonal) and R orthogonal."""
+    from scipy.linalg import rq
+
+    K, R = rq(M)
+    signs = np.diag(np.sign(np.diag(K)))
+    return K @ signs, signs @ R
+
+
+def load_turntable(path: str | Path) -> TurntableSequence:
+    """The sequence in folder `path` (:data:`TURNTABLE_TRACKS`, :data:`TURNTABLE_CAMERAS`)."""
+    from scipy.io import loadmat
+
+    path = Path(path)
+    tracks_file, cameras_file = path / TURNTABLE_TRACKS, path / TURNTABLE_CAMERAS
+    missing = [str(f) for f in (tracks_file, cameras_file) if not f.exists()]
+    if missing:
+        raise DrakeIbvsError(
+            f"the turntable sequence is not at {path} (missing {', '.join(missing)}); "
+            "download the Oxford VGG 'dinosaur' tracks and cameras (viff.xy, dino_Ps.mat, "
+            "see benchmarks/data/dinosaur/README.md) and give their folder"
+        )
+    values = np.loadtxt(tracks_file, ndmin=2)
+    cameras = np.array(
+        [np.asarray(P, dtype=np.float64) for P in loadmat(cameras_file)["P"].reshape(-1)]
+    )
+    frames = len(cameras)
+    if values.shape[1] != 2 * frames or cameras.shape[1:] != (3, 4):
+        raise DrakeIbvsError(
+            f"{tracks_file} has {values.shape[1]} columns, expected 2 per camera of "
+            f"{cameras_file} ({frames} cameras of 3 x 4)"
+        )
+    tracks = values.reshape(len(values), frames, 2)
+    tracks[(tracks < 0).any(axis=-1)] = np.nan
+    return TurntableSequence(tracks=tracks, cameras=cameras)
+
+
+def turntable_windows(
+    sequence: TurntableSequence,
+    steps: tuple[int, ...] = TURNTABLE_STEPS,
+    stride: int = TURNTABLE_STRIDE,
+    min_points: int = TURNTABLE_MIN_POINTS,
+) -> list[tuple[int, int]]:
+    """`(a, n)` windows: start frames a = 0, stride, ... with frames a+n+1 in the sequence and
+    at least `min_points` tracks seen in all of a, a+1, a+n, a+n+1."""
+    frames = sequence.cameras.shape[0]
+    seen = sequence.seen
+    windows = []
+    for n in steps:
+        for a in range(0, frames - n - 1, stride):
+            if seen[:, [a, a + 1, a + n, a + n + 1]].all(axis=1).sum() >= min_points:
+                windows.append((a, n))
+    return windows
+
+
+@dataclass(frozen=True)
+class TurntableWindow:
+    """One planning problem of the turntable protocol and its truth.
+
+    Attributes:
+        initial, goal: `(2, M, 2)` the gripper tracks in frames (a, a+1) and (a+n, a+n+1).
+        calibration: `(2, N, 2)` the other tracks seen in frames a and a+1.
+        true_deg: the object's turn (deg) from the sequence's cameras.
+        true_views: `(views + 1, 2, M, 2)` the straight-path poses (DESIGN.md §2) projected by
+            cameras a and a+1.
+        track_ids: `(M,)` the gripper's tracks.
+    """
+
+    initial: np.ndarray
+    goal: np.ndarray
+    calibration: np.ndarray
+    true_deg: float
+    true_views: np.ndarray
+    track_ids: np.ndarray
+
+
+def turntable_window(
+    sequence: TurntableSequence,
+    start: int,
+    step: int,
+    views: int = 6,
+    max_points: int = TURNTABLE_MAX_POINTS,
+) -> TurntableWindow:
+    """Frames a = `start` and a+1 are the rig; the object turns by `step` frames."""
+    a, n = start, step
+    seen = sequence.seen
+    gripper = np.flatnonzero(seen[:, [a, a + 1, a + n, a + n + 1]].all(axis=1))
+    if len(gripper) > max_points:
+        gripper = gripper[np.linspace(0, len(gripper) - 1, max_points).round().astype(int)]
+    others = np.setdiff1d(np.flatnonzero(seen[:, [a, a + 1]].all(axis=1)), gripper)
+    tracks = sequence.tracks
+    A, b = sequence.motion(a, n)
+    X = sequence.triangulate(gripper)
+    g0, gn = X[0], A @ X[0] + b
+    rotvec = Rotation.from_matrix(A).as_rotvec()
+    truth = []
+    for k in range(views + 1):
+        s = k / views
+        Xk = Rotation.from_rotvec(s * rotvec).apply(X - g0) + g0 + s * (gn - g0)
+        Xh = np.hstack([Xk, np.ones((len(Xk), 1))])
+        truth.append([_project(sequence.cameras[f], Xh) for f in (a, a + 1)])
+    return TurntableWindow(
+        initial=np.stack([tracks[gripper, a], tracks[gripper, a + 1]]),
+        goal=np.stack([tracks[gripper, a + n], tracks[gripper, a + n + 1]]),
+        calibration=np.stack([tracks[others, a], tracks[others, a + 1]]),
+        true_deg=float(np.rad2deg(np.linalg.norm(rotvec))),
+        true_views=np.array(truth),
+        track_ids=gripper,
+    )
+
+
+def _project(P: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """`(M, 2)` pixels of `(M, 4)` homogeneous points through the 3 x 4 camera P."""
+    x = X @ P.T
+    return x[:, :2] / x[:, 2:]
