@@ -199,7 +199,14 @@ def run_turntable(job: dict[str, Any]) -> list[dict[str, Any]]:
     sequence = _TURNTABLE_CACHE[job["path"]]
     plan = load_planner(job["planner"])
     start, step = job["window"]
-    window = real_data.turntable_window(sequence, start, step, job["views"])
+    window = real_data.turntable_window(
+        sequence,
+        start,
+        step,
+        job["views"],
+        job.get("max_points", real_data.TURNTABLE_MAX_POINTS),
+        job.get("selection", "spread"),
+    )
     records = []
     for method in job["methods"]:
         record = {
@@ -284,6 +291,80 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             }
         )
     return rows
+
+
+def default_method(planner: str) -> str:
+    """The method `planner` uses when none is named (its module's DEFAULT_METHOD)."""
+    function = load_planner(planner)
+    return getattr(sys.modules[function.__module__], "DEFAULT_METHOD", "bundle")
+
+
+def evaluate_targets(rows: list[dict[str, Any]], default: str) -> list[dict[str, Any]]:
+    """The planner issue's real-data targets for the `default` method: PASS / FAIL / n/a."""
+    out: list[dict[str, Any]] = []
+
+    def add(name: str, ok: bool | None, value: str) -> None:
+        status = {True: "PASS", False: "FAIL", None: "n/a"}[ok]
+        out.append({"target": name, "status": status, "value": value})
+
+    def row(dataset: str, extra: int, method: str) -> dict[str, Any] | None:
+        for r in rows:
+            if (r["dataset"], r["extra_poses"], r["method"]) == (dataset, extra, method):
+                return r
+        return None
+
+    def angle(r: dict[str, Any] | None, key: str) -> float:
+        value = None if r is None else r["angle_error_deg"][key]
+        return np.inf if value is None else value
+
+    for dataset, extra in dict.fromkeys((r["dataset"], r["extra_poses"]) for r in rows):
+        mine = row(dataset, extra, default)
+        others = {
+            r["method"]: angle(r, "median")
+            for r in rows
+            if (r["dataset"], r["extra_poses"]) == (dataset, extra) and r["method"] != default
+        }
+        if mine is None or not others:
+            continue
+        best = min(others, key=others.get)
+        add(
+            f"{dataset}, {extra} extra poses: the default ({default}) has the lowest median "
+            "angle error",
+            bool(angle(mine, "median") <= others[best]),
+            f"{default} {angle(mine, 'median'):.3g} deg, best other {best} {others[best]:.3g} deg",
+        )
+    r = row("chessboard", 0, default)
+    if r is not None:
+        add(
+            "chessboard, 0 extra poses: no plan without an error or a warning",
+            r["silent"] == 0,
+            f"{r['silent']} of {r['cases']} silent",
+        )
+    r = row("chessboard", 6, default)
+    if r is not None:
+        med, top = angle(r, "median"), angle(r, "max")
+        add(
+            "chessboard, 6 extra poses: median <= 1 deg, max <= 3 deg, no failures",
+            bool(med <= 1 and top <= 3 and r["failures"] == 0),
+            f"median {med:.3g}, max {top:.3g} deg, {r['failures']} failures",
+        )
+    for extra in (0, 6):
+        r = row("chessboard", extra, default)
+        if r is not None:
+            add(
+                f"chessboard, {extra} extra poses: every plan > {BAD_ANGLE_DEG:g} deg off warns",
+                r["silent_bad"] == 0,
+                f"{r['silent_bad']} silent plans > {BAD_ANGLE_DEG:g} deg",
+            )
+    r = row("turntable", 0, default)
+    if r is not None:
+        med, p90, top = angle(r, "median"), angle(r, "p90"), angle(r, "max")
+        add(
+            "turntable: median <= 0.35 deg, p90 <= 1 deg, max <= 3 deg",
+            bool(med <= 0.35 and p90 <= 1 and top <= 3),
+            f"{med:.3g} / {p90:.3g} / {top:.3g} deg, {r['failures']} failures",
+        )
+    return out
 
 
 def _number(x: float | None, digits: int = 3) -> str:
@@ -393,6 +474,18 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "--turntable", type=Path, default=DEFAULT_TURNTABLE, help="the turntable sequence's folder"
     )
     p.add_argument(
+        "--turntable-points",
+        type=int,
+        default=real_data.TURNTABLE_MAX_POINTS,
+        help="at most this many gripper tracks per window (40; 0: all)",
+    )
+    p.add_argument(
+        "--turntable-selection",
+        choices=real_data.TURNTABLE_SELECTIONS,
+        default="spread",
+        help="which tracks when there are more: spread over the track numbers, first, last",
+    )
+    p.add_argument(
         "--quick", action="store_true", help=f"every {QUICK_STRIDE}th pair / window only"
     )
     p.add_argument("--jobs", type=int, default=1, help="worker processes (1 BLAS thread each)")
@@ -423,6 +516,8 @@ def run(args: argparse.Namespace) -> int:
         "methods": args.methods,
         "views": args.views,
         "extra_poses": args.extra_poses,
+        "max_points": args.turntable_points,
+        "selection": args.turntable_selection,
     }
     skipped = {}
     if args.datasets is None:
@@ -442,6 +537,8 @@ def run(args: argparse.Namespace) -> int:
     records = run_jobs(jobs, args.jobs)
     wall = time.perf_counter() - t0
     rows = summarise(records)
+    default = default_method(args.planner)
+    targets = evaluate_targets(rows, default)
     document = {
         "benchmark": "real_data",
         "config": {
@@ -459,7 +556,8 @@ def run(args: argparse.Namespace) -> int:
                 "steps": real_data.TURNTABLE_STEPS,
                 "stride": real_data.TURNTABLE_STRIDE,
                 "min_points": real_data.TURNTABLE_MIN_POINTS,
-                "max_points": real_data.TURNTABLE_MAX_POINTS,
+                "max_points": args.turntable_points,
+                "selection": args.turntable_selection,
             },
         },
         "environment": {
@@ -471,6 +569,8 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": wall,
         "skipped": skipped,
         "summary": rows,
+        "default_method": default,
+        "targets": targets,
         "records": records,
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
@@ -478,6 +578,9 @@ def run(args: argparse.Namespace) -> int:
     temporary.write_text(json.dumps(_clean(document), indent=1, allow_nan=False) + "\n")
     temporary.replace(args.output)
     print(format_table(rows))
+    print(f"\ntargets (default method {default}):")
+    for t in targets:
+        print(f"  [{t['status']:>4}] {t['target']}: {t['value']}")
     print(f"\n{len(jobs)} cases in {wall:.1f} s (jobs={args.jobs}); wrote {args.output}")
     return 0
 

@@ -207,3 +207,47 @@ def test_missing_turntable_is_left_out_of_the_default_run(bench, tmp_path, capsy
     assert set(document["skipped"]) == {"turntable"}
     assert {row["dataset"] for row in document["summary"]} == {"chessboard"}
     assert bench.main(["--datasets", "turntable", "--turntable", str(tmp_path / "absent")]) == 2
+
+
+def test_turntable_gripper_selection(tmp_path) -> None:
+    _write_turntable(tmp_path)
+    sequence = real_data.load_turntable(tmp_path)
+    picks = {
+        selection: real_data.turntable_window(sequence, 0, 2, 6, 10, selection).track_ids
+        for selection in real_data.TURNTABLE_SELECTIONS
+    }
+    np.testing.assert_array_equal(picks["first"], np.arange(10))
+    np.testing.assert_array_equal(picks["last"], np.arange(20, 30))
+    assert picks["spread"][0] == 0 and picks["spread"][-1] == 29 and len(picks["spread"]) == 10
+    assert len(real_data.turntable_window(sequence, 0, 2, 6, 0).track_ids) == 30
+    with pytest.raises(DrakeIbvsError, match="selection"):
+        real_data.turntable_window(sequence, 0, 2, 6, 10, "random")
+
+
+def _row(dataset, extra, method, median, p90, top, silent=0, silent_bad=0, failures=0):
+    angles = {"median": median, "p90": p90, "max": top}
+    return {"dataset": dataset, "extra_poses": extra, "method": method, "cases": 72,
+            "silent": silent, "silent_bad": silent_bad, "failures": failures,
+            "angle_error_deg": angles}  # fmt: skip
+
+
+def test_targets_judge_the_default_method(bench) -> None:
+    rows = [
+        _row("chessboard", 0, "full", 10.8, 30, 48, silent=53, silent_bad=39),
+        _row("chessboard", 0, "bundle", 10.2, 30, 42, silent=0),
+        _row("chessboard", 6, "full", 10.8, 30, 56),
+        _row("chessboard", 6, "bundle", 0.7, 2.2, 7.1),
+        _row("turntable", 0, "full", 0.3, 0.9, 2.0),
+        _row("turntable", 0, "bundle", 0.3, 0.9, 2.5),
+    ]
+    status = {t["target"]: t["status"] for t in bench.evaluate_targets(rows, "bundle")}
+    assert status["chessboard, 0 extra poses: no plan without an error or a warning"] == "PASS"
+    assert status["chessboard, 6 extra poses: median <= 1 deg, max <= 3 deg, no failures"] == (
+        "FAIL"
+    )
+    assert status["turntable: median <= 0.35 deg, p90 <= 1 deg, max <= 3 deg"] == "PASS"
+    lowest = [s for t, s in status.items() if "lowest median" in t]
+    assert lowest == ["PASS", "PASS", "PASS"]  # ties count as no worse
+    status = {t["target"]: t["status"] for t in bench.evaluate_targets(rows, "full")}
+    assert status["chessboard, 0 extra poses: every plan > 3 deg off warns"] == "FAIL"
+    assert bench.default_method("drake_ibvs.geometry:plan_trajectory") in bench.DEFAULT_METHODS

@@ -205,6 +205,8 @@ TURNTABLE_STEPS = (2, 4)
 TURNTABLE_STRIDE = 2
 TURNTABLE_MIN_POINTS = 19
 TURNTABLE_MAX_POINTS = 40
+#: How the gripper's tracks are picked when more than the maximum are seen in all four frames.
+TURNTABLE_SELECTIONS = ("spread", "first", "last")
 
 
 @dataclass(frozen=True)
@@ -337,13 +339,26 @@ def turntable_window(
     step: int,
     views: int = 6,
     max_points: int = TURNTABLE_MAX_POINTS,
+    selection: str = "spread",
 ) -> TurntableWindow:
-    """Frames a = `start` and a+1 are the rig; the object turns by `step` frames."""
+    """Frames a = `start` and a+1 are the rig; the object turns by `step` frames.
+
+    The gripper is the tracks seen in all four frames; when there are more than `max_points`
+    (0: no limit), `selection` keeps `max_points` of them: "spread" evenly over the track
+    numbers, "first" or "last" the lowest or highest numbered.
+    """
+    if selection not in TURNTABLE_SELECTIONS:
+        raise DrakeIbvsError(f"unknown selection {selection!r}; one of {TURNTABLE_SELECTIONS}")
     a, n = start, step
     seen = sequence.seen
     gripper = np.flatnonzero(seen[:, [a, a + 1, a + n, a + n + 1]].all(axis=1))
-    if len(gripper) > max_points:
-        gripper = gripper[np.linspace(0, len(gripper) - 1, max_points).round().astype(int)]
+    if 0 < max_points < len(gripper):
+        picks = {
+            "spread": np.linspace(0, len(gripper) - 1, max_points).round().astype(int),
+            "first": np.arange(max_points),
+            "last": np.arange(len(gripper) - max_points, len(gripper)),
+        }
+        gripper = gripper[picks[selection]]
     others = np.setdiff1d(np.flatnonzero(seen[:, [a, a + 1]].all(axis=1)), gripper)
     tracks = sequence.tracks
     A, b = sequence.motion(a, n)
