@@ -193,7 +193,8 @@ _TURNTABLE_CACHE: dict[str, Any] = {}
 
 
 def run_turntable(job: dict[str, Any]) -> list[dict[str, Any]]:
-    """Every method's plan of one turntable window (no extra poses: the protocol has none)."""
+    """Every method's plan of one turntable window: with no extra poses (the protocol), and
+    with --turntable-between also with the intermediate turns as extra poses ("between")."""
     if job["path"] not in _TURNTABLE_CACHE:
         _TURNTABLE_CACHE[job["path"]] = real_data.load_turntable(job["path"])
     sequence = _TURNTABLE_CACHE[job["path"]]
@@ -207,25 +208,30 @@ def run_turntable(job: dict[str, Any]) -> list[dict[str, Any]]:
         job.get("max_points", real_data.TURNTABLE_MAX_POINTS),
         job.get("selection", "spread"),
     )
+    settings = {0: ()}
+    if job.get("between"):
+        settings["between"] = tuple(window.between)
     records = []
-    for method in job["methods"]:
-        record = {
-            "dataset": "turntable",
-            "case": f"a={start} n={step}",
-            "extra_poses": 0,
-            "method": method,
-            "true_deg": window.true_deg,
-            "points": int(window.initial.shape[1]),
-            "calibration_points": int(window.calibration.shape[1]),
-        }
+    for setting, extra in settings.items():
         args = {
             "initial": window.initial,
             "goal": window.goal,
             "calibration": window.calibration,
+            "extra_poses": extra,
             "views": job["views"],
         }
-        record.update(measure_plan(plan, args, method, window.true_deg, window.true_views))
-        records.append(record)
+        for method in job["methods"]:
+            record = {
+                "dataset": "turntable",
+                "case": f"a={start} n={step}",
+                "extra_poses": setting,
+                "method": method,
+                "true_deg": window.true_deg,
+                "points": int(window.initial.shape[1]),
+                "calibration_points": int(window.calibration.shape[1]),
+            }
+            record.update(measure_plan(plan, args, method, window.true_deg, window.true_views))
+            records.append(record)
     return records
 
 
@@ -486,6 +492,11 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         help="which tracks when there are more: spread over the track numbers, first, last",
     )
     p.add_argument(
+        "--turntable-between",
+        action="store_true",
+        help="also plan each window with its intermediate turns as extra poses",
+    )
+    p.add_argument(
         "--quick", action="store_true", help=f"every {QUICK_STRIDE}th pair / window only"
     )
     p.add_argument("--jobs", type=int, default=1, help="worker processes (1 BLAS thread each)")
@@ -518,6 +529,7 @@ def run(args: argparse.Namespace) -> int:
         "extra_poses": args.extra_poses,
         "max_points": args.turntable_points,
         "selection": args.turntable_selection,
+        "between": args.turntable_between,
     }
     skipped = {}
     if args.datasets is None:
@@ -558,6 +570,7 @@ def run(args: argparse.Namespace) -> int:
                 "min_points": real_data.TURNTABLE_MIN_POINTS,
                 "max_points": args.turntable_points,
                 "selection": args.turntable_selection,
+                "between": args.turntable_between,
             },
         },
         "environment": {

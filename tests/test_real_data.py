@@ -251,3 +251,24 @@ def test_targets_judge_the_default_method(bench) -> None:
     status = {t["target"]: t["status"] for t in bench.evaluate_targets(rows, "full")}
     assert status["chessboard, 0 extra poses: every plan > 3 deg off warns"] == "FAIL"
     assert bench.default_method("drake_ibvs.geometry:plan_trajectory") in bench.DEFAULT_METHODS
+
+
+def test_turntable_intermediate_turns_as_extra_poses(bench, tmp_path) -> None:
+    _write_turntable(tmp_path)
+    sequence = real_data.load_turntable(tmp_path)
+    window = real_data.turntable_window(sequence, 2, 4)
+    assert window.between.shape == (3, 2, 30, 2)
+    np.testing.assert_array_equal(window.between[0], sequence.tracks[:30, 3:5].transpose(1, 0, 2))
+    job = {
+        "dataset": "turntable",
+        "path": str(tmp_path),
+        "window": (0, 2),
+        "planner": "drake_ibvs.geometry:plan_trajectory",
+        "methods": ["full"],
+        "views": 6,
+        "between": True,
+    }
+    records = bench.run_job(job)
+    assert [r["extra_poses"] for r in records] == [0, "between"]
+    rows = bench.summarise(records)
+    assert [row["extra_poses"] for row in rows] == [0, "between"]

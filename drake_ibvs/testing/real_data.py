@@ -301,13 +301,13 @@ def turntable_windows(
     min_points: int = TURNTABLE_MIN_POINTS,
 ) -> list[tuple[int, int]]:
     """`(a, n)` windows: start frames a = 0, stride, ... with frames a+n+1 in the sequence and
-    at least `min_points` tracks seen in all of a, a+1, a+n, a+n+1."""
+    at least `min_points` tracks seen in every frame from a to a+n+1."""
     frames = sequence.cameras.shape[0]
     seen = sequence.seen
     windows = []
     for n in steps:
         for a in range(0, frames - n - 1, stride):
-            if seen[:, [a, a + 1, a + n, a + n + 1]].all(axis=1).sum() >= min_points:
+            if seen[:, a : a + n + 2].all(axis=1).sum() >= min_points:
                 windows.append((a, n))
     return windows
 
@@ -318,6 +318,8 @@ class TurntableWindow:
 
     Attributes:
         initial, goal: `(2, M, 2)` the gripper tracks in frames (a, a+1) and (a+n, a+n+1).
+        between: `(n - 1, 2, M, 2)` the gripper in frames (a+k, a+k+1), 0 < k < n: the
+            object's intermediate turns, for use as extra poses.
         calibration: `(2, N, 2)` the other tracks seen in frames a and a+1.
         true_deg: the object's turn (deg) from the sequence's cameras.
         true_views: `(views + 1, 2, M, 2)` the straight-path poses (DESIGN.md §2) projected by
@@ -327,6 +329,7 @@ class TurntableWindow:
 
     initial: np.ndarray
     goal: np.ndarray
+    between: np.ndarray
     calibration: np.ndarray
     true_deg: float
     true_views: np.ndarray
@@ -343,7 +346,8 @@ def turntable_window(
 ) -> TurntableWindow:
     """Frames a = `start` and a+1 are the rig; the object turns by `step` frames.
 
-    The gripper is the tracks seen in all four frames; when there are more than `max_points`
+    The gripper is the tracks seen in every frame from a to a+n+1 (the tracks are unbroken,
+    so these are the tracks seen in a, a+1, a+n and a+n+1); when there are more than `max_points`
     (0: no limit), `selection` keeps `max_points` of them: "spread" evenly over the track
     numbers, "first" or "last" the lowest or highest numbered.
     """
@@ -351,7 +355,7 @@ def turntable_window(
         raise DrakeIbvsError(f"unknown selection {selection!r}; one of {TURNTABLE_SELECTIONS}")
     a, n = start, step
     seen = sequence.seen
-    gripper = np.flatnonzero(seen[:, [a, a + 1, a + n, a + n + 1]].all(axis=1))
+    gripper = np.flatnonzero(seen[:, a : a + n + 2].all(axis=1))
     if 0 < max_points < len(gripper):
         picks = {
             "spread": np.linspace(0, len(gripper) - 1, max_points).round().astype(int),
@@ -374,6 +378,9 @@ def turntable_window(
     return TurntableWindow(
         initial=np.stack([tracks[gripper, a], tracks[gripper, a + 1]]),
         goal=np.stack([tracks[gripper, a + n], tracks[gripper, a + n + 1]]),
+        between=np.array(
+            [[tracks[gripper, a + k], tracks[gripper, a + k + 1]] for k in range(1, n)]
+        ).reshape(n - 1, 2, len(gripper), 2),
         calibration=np.stack([tracks[others, a], tracks[others, a + 1]]),
         true_deg=float(np.rad2deg(np.linalg.norm(rotvec))),
         true_views=np.array(truth),
