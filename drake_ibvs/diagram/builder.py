@@ -26,7 +26,7 @@ from pydrake.systems.primitives import VectorLogSink
 from drake_ibvs.diagram.logging import add_loggers
 from drake_ibvs.diagram.meshcat_drawing import draw_cameras, draw_points
 from drake_ibvs.diagram.scenario import Scenario
-from drake_ibvs.diagram.visual_servo import VisualServo
+from drake_ibvs.diagram.visual_servo import VisualServo, make_visual_servo
 from drake_ibvs.station import Station, make_station
 from drake_ibvs.station.arms import arm_named
 from drake_ibvs.station.feature_source import check_initial_view, goal_features
@@ -84,17 +84,7 @@ def build_diagram(
     arm = arm_named(sc.robot)
     check_initial_view(arm, sc.initial_q, station.cameras, sc.name)
     goal = goal_features(arm, sc.goal_q, station.cameras, sc.features, sc.camera_period, sc.name)
-    servo = builder.AddSystem(
-        VisualServo(
-            goal,
-            camera_period=sc.camera_period,
-            jacobian=sc.jacobian,
-            planner=sc.planner,
-            estimator=sc.estimator,
-            controller=sc.controller,
-            exploration=sc.exploration,
-        )  # fmt: skip
-    )
+    servo = builder.AddSystem(make_visual_servo(sc, goal))
     out = {name: station.GetOutputPort(name) for name in _station_outputs(station)}
     builder.Connect(out["features"], servo.GetInputPort("features"))
     if servo.estimator is not None:

@@ -34,7 +34,7 @@ from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimat
 from drake_ibvs.systems.ibvs_controller import IbvsController
 from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner
 
-__all__ = ["VisualServo"]
+__all__ = ["VisualServo", "make_visual_servo"]
 
 
 class VisualServo(Diagram):
@@ -161,3 +161,16 @@ class VisualServo(Diagram):
         )
         builder.BuildInto(self)
         self.set_name("visual_servo")
+
+
+def make_visual_servo(scenario, goal_features: np.ndarray) -> VisualServo:
+    """The visual servo of a :class:`~drake_ibvs.diagram.scenario.Scenario` for a goal image."""
+    return VisualServo(
+        goal_features,
+        camera_period=scenario.camera_period,
+        jacobian=scenario.jacobian,
+        planner=scenario.planner,
+        estimator=scenario.estimator,
+        controller=scenario.controller,
+        exploration=scenario.exploration,
+    )
