@@ -73,3 +73,42 @@ def _end_with_parent() -> None:
     """In the child before exec: SIGTERM it when the parent (the test process) exits."""
     pr_set_pdeathsig = 1
     ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+
+
+#: Debian's chromium, driven headless by Playwright (never Playwright's own browser download).
+CHROMIUM = "/usr/bin/chromium"
+#: Flags known to work headless here: no sandbox (root in a container), WebGL on SwiftShader,
+#: and nothing that reaches the network on its own.
+CHROMIUM_ARGS = (
+    "--no-sandbox",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+)
+
+
+@pytest.fixture(scope="session")
+def chromium_browser():
+    """A headless chromium (Playwright ``Browser``; each launch has a fresh profile).
+
+    Skips the test when Playwright is not installed or there is no chromium (``.ci/run``
+    installs Debian's). The browser is closed, and Playwright's driver stopped, at the end of
+    the session.
+    """
+    sync_api = pytest.importorskip(
+        "playwright.sync_api", reason="the browser tests need Playwright (pip install playwright)"
+    )
+    executable = CHROMIUM if os.access(CHROMIUM, os.X_OK) else shutil.which("chromium")
+    if executable is None:
+        pytest.skip(f"the browser tests need chromium ({CHROMIUM}; apt-get install chromium)")
+    with sync_api.sync_playwright() as playwright:
+        browser = playwright.chromium.launch(
+            executable_path=executable, headless=True, args=list(CHROMIUM_ARGS)
+        )
+        try:
+            yield browser
+        finally:
+            browser.close()

@@ -13,7 +13,23 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from drake_ibvs.vision.pinhole import PinholeCamera
 
-__all__ = ["draw_cameras", "draw_knot_paths", "draw_points"]
+__all__ = [
+    "draw_cameras",
+    "draw_knot_paths",
+    "draw_points",
+    "draw_tube",
+    "fixation_point",
+    "frame_view",
+    "frustum_corners",
+    "view_work_cell",
+]
+
+#: Meshcat's default perspective camera: vertical field of view (degrees).
+MESHCAT_FOV_DEG = 75.0
+#: From where the initial view looks at the work cell (world, from the target towards the
+#: eye): beside and behind the stereo rig, above it, so that the cameras, their frustums and
+#: the gripper they look at are seen side by side.
+DEFAULT_VIEW_DIRECTION = (0.25, -1.0, 0.35)
 
 
 def draw_cameras(
@@ -21,8 +37,13 @@ def draw_cameras(
     cameras: Sequence[PinholeCamera],
     prefix: str = "drake_ibvs/cameras",
     depth: float = 0.25,
+    set_view: bool = True,
 ) -> None:
-    """Draw each camera as a small body, an axis triad and its viewing frustum (to ``depth`` m)."""
+    """Draw each camera as a small body, an axis triad and its viewing frustum (to ``depth`` m).
+
+    With ``set_view``, also point Meshcat's view at the rig and at what its cameras see
+    (:func:`view_work_cell`), so that the live page and the replay open on the work cell.
+    """
     names = ("left", "right")
     for i, cam in enumerate(cameras):
         path = f"{prefix}/{names[i] if i < 2 else i}"
@@ -39,29 +60,112 @@ def draw_cameras(
             offset[axis] = 0.05
             meshcat.SetObject(f"{path}/axis{axis}", Cylinder(0.004, 0.1), rgba)
             meshcat.SetTransform(f"{path}/axis{axis}", X_WC @ RigidTransform(rotation, offset))
-        corners_px = np.array(
-            [
-                [-0.5, -0.5],
-                [cam.width - 0.5, -0.5],
-                [cam.width - 0.5, cam.height - 0.5],
-                [-0.5, cam.height - 0.5],
-            ]
-        )
-        rays_C = (
-            np.column_stack(
-                [
-                    (corners_px[:, 0] - cam.cx) / cam.fx,
-                    (corners_px[:, 1] - cam.cy) / cam.fy,
-                    np.ones(4),
-                ]
-            )
-            * depth
-        )
-        corners_W = rays_C @ cam.X_WC[:3, :3].T + cam.X_WC[:3, 3]
+        corners_W = frustum_corners(cam, depth)
         origin = np.repeat(cam.X_WC[:3, 3][:, None], 4, axis=1)
         start = np.hstack([origin, corners_W.T])
         end = np.hstack([corners_W.T, np.roll(corners_W, -1, axis=0).T])
         meshcat.SetLineSegments(f"{path}/frustum", start, end, 2.0, Rgba(0.1, 0.1, 0.1, 1.0))
+    if set_view and len(cameras) > 0:
+        view_work_cell(meshcat, cameras)
+
+
+def frustum_corners(cam: PinholeCamera, depth: float) -> np.ndarray:
+    """(4, 3) world points at ``depth`` m along the optical axis behind the image corners."""
+    corners_px = np.array(
+        [
+            [-0.5, -0.5],
+            [cam.width - 0.5, -0.5],
+            [cam.width - 0.5, cam.height - 0.5],
+            [-0.5, cam.height - 0.5],
+        ]
+    )
+    rays_C = np.column_stack(
+        [(corners_px[:, 0] - cam.cx) / cam.fx, (corners_px[:, 1] - cam.cy) / cam.fy, np.ones(4)]
+    )
+    return (depth * rays_C) @ cam.X_WC[:3, :3].T + cam.X_WC[:3, 3]
+
+
+def view_work_cell(
+    meshcat: Meshcat,
+    cameras: Sequence[PinholeCamera],
+    direction_W: Sequence[float] = DEFAULT_VIEW_DIRECTION,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Point Meshcat's view at the cameras and the volume they see around their fixation point.
+
+    The gripper stays in every image during a task, so the frustums' cross-sections at the
+    fixation depth bound where it (and the knot LED's path) can be; framing them with the
+    camera bodies shows the rig, the arm's hand and the paths together. Meshcat's ground grid
+    is hidden: the work cell has its own floor, and the grid beyond it only clutters the view.
+
+    Returns:
+        (eye, target), each (3,) m in the world frame (:func:`frame_view`).
+    """
+    fixation = fixation_point(cameras)
+    points = [cam.X_WC[:3, 3] for cam in cameras]
+    for cam in cameras:
+        depth = float((fixation - cam.X_WC[:3, 3]) @ cam.X_WC[:3, 2])
+        if depth > 0:
+            points.extend(frustum_corners(cam, depth))
+    meshcat.SetProperty("/Grid", "visible", False)
+    return frame_view(meshcat, np.array(points), direction_W)
+
+
+def fixation_point(cameras: Sequence[PinholeCamera], default_depth: float = 1.0) -> np.ndarray:
+    """(3,) the world point nearest (least squares) to every camera's optical axis.
+
+    With one camera, or parallel axes, the point ``default_depth`` m along the first axis.
+    """
+    origins = np.array([cam.X_WC[:3, 3] for cam in cameras])  # (N, 3)
+    axes = np.array([cam.X_WC[:3, 2] for cam in cameras])  # (N, 3) unit optical axes
+    # Sum over cameras of the projectors onto each axis' normal plane: (I - a a^T).
+    normals = np.eye(3)[None] - axes[:, :, None] * axes[:, None, :]  # (N, 3, 3)
+    A = normals.sum(axis=0)
+    b = np.einsum("nij,nj->i", normals, origins)
+    if len(cameras) < 2 or np.linalg.cond(A) > 1e8:
+        return origins[0] + default_depth * axes[0]
+    return np.linalg.solve(A, b)
+
+
+def frame_view(
+    meshcat: Meshcat,
+    points_W: np.ndarray,
+    direction_W: Sequence[float] = DEFAULT_VIEW_DIRECTION,
+    target_W: Sequence[float] | None = None,
+    fov_deg: float = MESHCAT_FOV_DEG,
+    aspect: float = 1.5,
+    margin: float = 1.15,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Set Meshcat's camera to look from ``direction_W`` (target to eye) at ``points_W``
+    ((N, 3) m, world), just far enough that every point is inside the vertical field of view
+    ``fov_deg`` and a page ``aspect`` times wider than tall, with ``margin`` to spare (Meshcat
+    fixes the vertical field of view; a wider page shows more at the sides).
+
+    The target is ``target_W`` if given, else the point that centres the points across the
+    view: the mid-range of their offsets along the view's right and up directions, at the
+    mid-range of their depths.
+
+    Returns:
+        (eye, target), each (3,) m in the world frame (Drake's z up, as ``SetCameraPose``).
+    """
+    points = np.atleast_2d(np.asarray(points_W, dtype=float))
+    back = np.asarray(direction_W, dtype=float)
+    back = back / np.linalg.norm(back)
+    right = np.cross([0.0, 0.0, 1.0], back)
+    right = right / np.linalg.norm(right)
+    up = np.cross(back, right)
+    if target_W is None:
+        view = points @ np.column_stack([right, up, back])  # (N, 3) in the view's axes
+        centre = 0.5 * (view.min(axis=0) + view.max(axis=0))
+        target = centre @ np.vstack([right, up, back])
+    else:
+        target = np.asarray(target_W, dtype=float)
+    offsets = points - target  # (N, 3)
+    lateral = np.maximum(np.abs(offsets @ right) / aspect, np.abs(offsets @ up))  # (N,)
+    tan_half = np.tan(np.radians(fov_deg) / 2.0)
+    distance = float(np.max(offsets @ back + margin * lateral / tan_half))
+    eye = target + max(distance, 0.1) * back
+    meshcat.SetCameraPose(eye, target)
+    return eye, target
 
 
 def draw_points(
@@ -78,17 +182,44 @@ def draw_points(
         meshcat.SetTransform(f"{path}/{i}", RigidTransform(p))
 
 
+def draw_tube(
+    meshcat: Meshcat,
+    path: str,
+    points_W: np.ndarray,
+    rgba: Rgba,
+    radius: float = 0.002,
+    max_segments: int = 80,
+) -> None:
+    """Draw the polyline through ``points_W`` ((K, 3) m, K >= 2) as cylinders of ``radius``.
+
+    A tube rather than a WebGL line, whose width browsers fix at one pixel. Long paths are
+    thinned to at most ``max_segments`` segments (the first and last points kept).
+    """
+    points = np.asarray(points_W, dtype=float)
+    if len(points) > max_segments + 1:
+        points = points[np.round(np.linspace(0, len(points) - 1, max_segments + 1)).astype(int)]
+    meshcat.Delete(path)
+    for i, (a, b) in enumerate(zip(points[:-1], points[1:], strict=True)):
+        length = float(np.linalg.norm(b - a))
+        if length < 1e-9:
+            continue
+        # Cylinder is along its z axis, centred: rotate z onto b - a, place at the midpoint.
+        rotation = RotationMatrix.MakeFromOneVector((b - a) / length, 2)
+        meshcat.SetObject(f"{path}/{i}", Cylinder(radius, length), rgba)
+        meshcat.SetTransform(f"{path}/{i}", RigidTransform(rotation, 0.5 * (a + b)))
+
+
 def draw_knot_paths(
     meshcat: Meshcat, executed_W: np.ndarray | None, start_W: np.ndarray, goal_W: np.ndarray
 ) -> None:
-    """The straight target segment of the knot LED and its executed path ((K, 3) m) as lines."""
-    meshcat.SetLine(
-        "drake_ibvs/knot/straight",
-        np.column_stack([start_W, goal_W]),
-        2.0,
-        Rgba(0.1, 0.6, 0.1, 1),
-    )
+    """The straight target segment of the knot LED (green) and its executed path ((K, 3) m,
+    red) as tubes, with small spheres at the segment's start and goal."""
+    straight = np.vstack([start_W, goal_W])
+    draw_tube(meshcat, "drake_ibvs/knot/straight", straight, Rgba(0.1, 0.6, 0.1, 1.0))
+    for name, point in zip(("start", "goal"), straight, strict=True):
+        meshcat.SetObject(f"drake_ibvs/knot/{name}", Sphere(0.005), Rgba(0.1, 0.6, 0.1, 1.0))
+        meshcat.SetTransform(f"drake_ibvs/knot/{name}", RigidTransform(point))
     if executed_W is not None and len(executed_W) >= 2:
-        meshcat.SetLine(
-            "drake_ibvs/knot/executed", np.asarray(executed_W).T.copy(), 2.0, Rgba(0.8, 0.1, 0.1, 1)
+        draw_tube(
+            meshcat, "drake_ibvs/knot/executed", executed_W, Rgba(0.85, 0.1, 0.1, 1.0), 0.003
         )
