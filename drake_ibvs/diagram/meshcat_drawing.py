@@ -89,12 +89,14 @@ def view_work_cell(
     meshcat: Meshcat,
     cameras: Sequence[PinholeCamera],
     direction_W: Sequence[float] = DEFAULT_VIEW_DIRECTION,
+    extent: float = 0.6,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Point Meshcat's view at the cameras and the volume they see around their fixation point.
 
     The gripper stays in every image during a task, so the frustums' cross-sections at the
-    fixation depth bound where it (and the knot LED's path) can be; framing them with the
-    camera bodies shows the rig, the arm's hand and the paths together. Meshcat's ground grid
+    fixation depth bound where it (and the knot LED's path) can be; framing the central
+    ``extent`` of them (where a task keeps the gripper) with the camera bodies shows the rig,
+    the arm's hand and the paths together. Meshcat's ground grid
     is hidden: the work cell has its own floor, and the grid beyond it only clutters the view.
 
     Returns:
@@ -105,7 +107,8 @@ def view_work_cell(
     for cam in cameras:
         depth = float((fixation - cam.X_WC[:3, 3]) @ cam.X_WC[:3, 2])
         if depth > 0:
-            points.extend(frustum_corners(cam, depth))
+            corners = frustum_corners(cam, depth)
+            points.extend(fixation + extent * (corners - corners.mean(axis=0)))
     meshcat.SetProperty("/Grid", "visible", False)
     return frame_view(meshcat, np.array(points), direction_W)
 
@@ -140,9 +143,9 @@ def frame_view(
     ``fov_deg`` and a page ``aspect`` times wider than tall, with ``margin`` to spare (Meshcat
     fixes the vertical field of view; a wider page shows more at the sides).
 
-    The target is ``target_W`` if given, else the point that centres the points across the
-    view: the mid-range of their offsets along the view's right and up directions, at the
-    mid-range of their depths.
+    The target is ``target_W`` if given, else the point that centres the points in the view:
+    starting from their mid-range along the view's axes, the view is panned a few times until
+    their extreme directions, seen from the eye, are symmetric about its axis.
 
     Returns:
         (eye, target), each (3,) m in the world frame (Drake's z up, as ``SetCameraPose``).
@@ -153,17 +156,23 @@ def frame_view(
     right = np.cross([0.0, 0.0, 1.0], back)
     right = right / np.linalg.norm(right)
     up = np.cross(back, right)
-    if target_W is None:
-        view = points @ np.column_stack([right, up, back])  # (N, 3) in the view's axes
-        centre = 0.5 * (view.min(axis=0) + view.max(axis=0))
-        target = centre @ np.vstack([right, up, back])
-    else:
-        target = np.asarray(target_W, dtype=float)
-    offsets = points - target  # (N, 3)
-    lateral = np.maximum(np.abs(offsets @ right) / aspect, np.abs(offsets @ up))  # (N,)
+    axes = np.column_stack([right, up, back])  # world -> view coordinates, (3, 3)
     tan_half = np.tan(np.radians(fov_deg) / 2.0)
-    distance = float(np.max(offsets @ back + margin * lateral / tan_half))
-    eye = target + max(distance, 0.1) * back
+    half_extent = tan_half * np.array([aspect, 1.0])  # image-plane half size at unit depth
+    view = points @ axes  # (N, 3)
+    centre = 0.5 * (view.min(axis=0) + view.max(axis=0))
+    for _ in range(1 if target_W is not None else 8):
+        if target_W is not None:
+            centre = np.asarray(target_W, dtype=float) @ axes
+        offsets = view - centre  # (N, 3): right, up, back
+        lateral = np.max(np.abs(offsets[:, :2]) / half_extent * tan_half, axis=1)  # (N,)
+        distance = max(float(np.max(offsets[:, 2] + margin * lateral / tan_half)), 0.1)
+        depth = distance - offsets[:, 2]  # (N,) in front of the eye
+        slopes = offsets[:, :2] / depth[:, None]  # (N, 2) image-plane positions
+        pan = 0.5 * (slopes.min(axis=0) + slopes.max(axis=0)) * distance
+        centre = centre + np.array([pan[0], pan[1], 0.0])
+    target = axes @ centre
+    eye = target + distance * back
     meshcat.SetCameraPose(eye, target)
     return eye, target
 
