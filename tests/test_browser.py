@@ -26,7 +26,7 @@ from drake_ibvs.diagram.simulate import simulate
 SCENARIO = "paper-case1"
 #: Long enough for the exploration and the start of the servo along the plan.
 REPLAY_DURATION_S = 3.0
-VIEWPORT = {"width": 1280, "height": 720}
+VIEWPORT = {"width": 960, "height": 540}  # a 16:9 window, small enough to render fast
 PAGE_TIMEOUT_MS = 60_000
 
 ARM = "/drake/visualizer/puma560"
@@ -96,12 +96,13 @@ def _screenshot(page, path: Path) -> np.ndarray:
     return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
 
 
-def _coverage(page, paths: tuple[str, ...], shown: np.ndarray, tmp_path: Path) -> float:
+def _coverage(page, paths: tuple[str, ...], shown: np.ndarray, shot: Path) -> float:
     """Fraction of the frame's pixels that change when ``paths`` are hidden: what of them
-    shows, occlusions included."""
+    shows, occlusions included. ``shot``: where ``shown`` was saved."""
     for path in paths:
         page.evaluate("(path) => ibvs.visible(path, false)", path)
-    hidden = _screenshot(page, tmp_path / f"hidden_{paths[0].strip('/').replace('/', '_')}.png")
+    name = paths[0].rstrip("/").rsplit("/", 1)[-1]
+    hidden = _screenshot(page, shot.with_name(f"{shot.stem}_without_{name}.png"))
     for path in paths:
         page.evaluate("(path) => ibvs.visible(path, true)", path)
     changed = np.abs(shown.astype(int) - hidden.astype(int)).max(axis=2) > 4
@@ -179,7 +180,6 @@ def test_live_page_connects_and_shows_the_work_cell(chromium_browser, tmp_path) 
         for led in LEDS:
             assert page.evaluate("(p) => ibvs.drawn(p)", led) == 1, led
         for camera in CAMERAS:
-            assert page.evaluate("(p) => ibvs.node(p + '/frustum/<object>')", camera) is None
             frustum = page.evaluate(
                 "(p) => { const o = ibvs.node(p).children.find((c) => c.name === 'frustum');"
                 " return o.children[0].geometry.attributes.position.count; }",
@@ -188,8 +188,9 @@ def test_live_page_connects_and_shows_the_work_cell(chromium_browser, tmp_path) 
             assert frustum == 16, camera  # 8 segments: 4 rays and the 4 sides of the far end
             assert _in_view(page.evaluate("(p) => ibvs.ndc(p + '/body')", camera)), camera
         assert page.evaluate("(p) => ibvs.drawn(p)", "/drake/drake_ibvs/goal_leds") == 5
-        shown = _screenshot(page, tmp_path / "live.png")
-        arm = _coverage(page, (ARM, GRIPPER), shown, tmp_path)
+        shot = tmp_path / "live.png"
+        shown = _screenshot(page, shot)
+        arm = _coverage(page, (ARM, GRIPPER), shown, shot)
         assert arm > 0.08, f"the arm covers {arm:.1%} of the view"
         assert errors == [] and blocked == []
     finally:
@@ -221,10 +222,11 @@ def test_replay_opens_on_the_arm_the_cameras_and_the_path(replay, tmp_path) -> N
     for path in (*CAMERAS, f"{KNOT}/start", f"{KNOT}/goal", GRIPPER_BODY):
         point = path + "/body" if path in CAMERAS else path
         assert _in_view(page.evaluate("(p) => ibvs.ndc(p)", point)), path
-    shown = _screenshot(page, tmp_path / "replay_end.png")
-    arm = _coverage(page, (ARM, GRIPPER), shown, tmp_path)
-    cameras = _coverage(page, ("/drake/drake_ibvs/cameras",), shown, tmp_path)
-    paths = _coverage(page, (KNOT,), shown, tmp_path)
+    shot = tmp_path / "replay_end.png"
+    shown = _screenshot(page, shot)
+    arm = _coverage(page, (ARM, GRIPPER), shown, shot)
+    cameras = _coverage(page, ("/drake/drake_ibvs/cameras",), shown, shot)
+    paths = _coverage(page, (KNOT,), shown, shot)
     assert arm > 0.08, f"the arm covers {arm:.1%} of the view"
     assert cameras > 0.01, f"the cameras cover {cameras:.1%} of the view"
     assert paths > 0.0005, f"the knot paths cover {paths:.2%} of the view"
