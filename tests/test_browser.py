@@ -19,6 +19,7 @@ from pydrake.geometry import Meshcat
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_ibvs.diagram.builder import build_diagram
+from drake_ibvs.diagram.meshcat_drawing import MESHCAT_FOV_DEG, frame_view
 from drake_ibvs.diagram.robot import add_robot
 from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.diagram.simulate import simulate
@@ -231,3 +232,30 @@ def test_replay_opens_on_the_arm_the_cameras_and_the_path(replay, tmp_path) -> N
     assert cameras > 0.01, f"the cameras cover {cameras:.1%} of the view"
     assert paths > 0.0005, f"the knot paths cover {paths:.2%} of the view"
     assert errors == []
+
+
+def _image_plane(points: np.ndarray, eye: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(N, 2) tan of the angles right and up of the view axis at which points are seen."""
+    forward = (target - eye) / np.linalg.norm(target - eye)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    relative = points - eye
+    return (relative @ np.column_stack([right, up])) / (relative @ forward)[:, None]
+
+
+@pytest.mark.parametrize("direction", [(0.25, -1.0, 0.35), (-1.0, 0.3, 0.8), (0.0, 1.0, 0.1)])
+def test_frame_view_centres_and_fits_the_points(direction) -> None:
+    points = np.random.default_rng(3).uniform([-1, -0.5, 0], [0.5, 0.5, 1.5], size=(40, 3))
+    eye, target = frame_view(Meshcat(), points, direction, aspect=1.5, margin=1.2)
+    tan_half = np.tan(np.radians(MESHCAT_FOV_DEG) / 2)
+    slopes = _image_plane(points, eye, target) / (tan_half * np.array([1.5, 1.0]))
+    assert np.all(slopes.max(axis=0) <= 1 / 1.2 + 1e-9)
+    assert np.max(np.abs(slopes)) == pytest.approx(1 / 1.2)  # no closer than needed
+    np.testing.assert_allclose(slopes.max(axis=0), -slopes.min(axis=0), atol=1e-3)  # centred
+    expected_back = np.asarray(direction) / np.linalg.norm(direction)
+    np.testing.assert_allclose((eye - target) / np.linalg.norm(eye - target), expected_back)
+    # A given target is kept, and the view still fits.
+    eye, target = frame_view(Meshcat(), points, direction, target_W=points[0])
+    np.testing.assert_allclose(target, points[0])
+    assert np.all(np.abs(_image_plane(points, eye, target)) <= tan_half * np.array([1.5, 1]))

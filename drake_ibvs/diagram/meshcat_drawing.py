@@ -30,6 +30,8 @@ MESHCAT_FOV_DEG = 75.0
 #: eye): beside and behind the stereo rig, above it, so that the cameras, their frustums and
 #: the gripper they look at are seen side by side.
 DEFAULT_VIEW_DIRECTION = (0.25, -1.0, 0.35)
+#: Pan-and-fit iterations of :func:`frame_view` (each pans exactly for the current depths).
+PAN_STEPS = 10
 
 
 def draw_cameras(
@@ -94,10 +96,11 @@ def view_work_cell(
     """Point Meshcat's view at the cameras and the volume they see around their fixation point.
 
     The gripper stays in every image during a task, so the frustums' cross-sections at the
-    fixation depth bound where it (and the knot LED's path) can be; framing the central
-    ``extent`` of them (where a task keeps the gripper) with the camera bodies shows the rig,
-    the arm's hand and the paths together. Meshcat's ground grid
-    is hidden: the work cell has its own floor, and the grid beyond it only clutters the view.
+    fixation depth bound where it (and the knot LED's path) can be. Framing the central
+    ``extent`` of those cross-sections (LEDs near the image borders leave the view soon) with
+    the camera bodies shows the rig, the arm's hand and the paths together, the arm large.
+    Meshcat's ground grid is hidden: the work cell has its own floor, and the grid beyond it
+    only clutters the view.
 
     Returns:
         (eye, target), each (3,) m in the world frame (:func:`frame_view`).
@@ -144,8 +147,9 @@ def frame_view(
     fixes the vertical field of view; a wider page shows more at the sides).
 
     The target is ``target_W`` if given, else the point that centres the points in the view:
-    starting from their mid-range along the view's axes, the view is panned a few times until
-    their extreme directions, seen from the eye, are symmetric about its axis.
+    starting from their mid-range along the view's axes, the view is panned (and the eye
+    moved to keep the fit) until the extreme points, seen from the eye, are at opposite
+    angles.
 
     Returns:
         (eye, target), each (3,) m in the world frame (Drake's z up, as ``SetCameraPose``).
@@ -160,17 +164,27 @@ def frame_view(
     tan_half = np.tan(np.radians(fov_deg) / 2.0)
     half_extent = tan_half * np.array([aspect, 1.0])  # image-plane half size at unit depth
     view = points @ axes  # (N, 3)
-    centre = 0.5 * (view.min(axis=0) + view.max(axis=0))
-    for _ in range(1 if target_W is not None else 8):
-        if target_W is not None:
-            centre = np.asarray(target_W, dtype=float) @ axes
+
+    def fit(centre: np.ndarray) -> float:
+        """The eye's distance from ``centre`` that just frames every point."""
         offsets = view - centre  # (N, 3): right, up, back
         lateral = np.max(np.abs(offsets[:, :2]) / half_extent * tan_half, axis=1)  # (N,)
-        distance = max(float(np.max(offsets[:, 2] + margin * lateral / tan_half)), 0.1)
-        depth = distance - offsets[:, 2]  # (N,) in front of the eye
-        slopes = offsets[:, :2] / depth[:, None]  # (N, 2) image-plane positions
-        pan = 0.5 * (slopes.min(axis=0) + slopes.max(axis=0)) * distance
-        centre = centre + np.array([pan[0], pan[1], 0.0])
+        return max(float(np.max(offsets[:, 2] + margin * lateral / tan_half)), 0.1)
+
+    if target_W is not None:
+        centre = np.asarray(target_W, dtype=float) @ axes
+    else:
+        centre = 0.5 * (view.min(axis=0) + view.max(axis=0))
+        for _ in range(PAN_STEPS):
+            offsets = view - centre
+            depth = fit(centre) - offsets[:, 2]  # (N,) in front of the eye
+            slopes = offsets[:, :2] / depth[:, None]  # (N, 2) where they are seen
+            for k in (0, 1):
+                # Pan so that the two extreme points are seen at opposite angles.
+                a, b = np.argmin(slopes[:, k]), np.argmax(slopes[:, k])
+                x, z = offsets[:, k], depth
+                centre[k] += (x[a] * z[b] + x[b] * z[a]) / (z[a] + z[b])
+    distance = fit(centre)
     target = axes @ centre
     eye = target + distance * back
     meshcat.SetCameraPose(eye, target)
