@@ -196,7 +196,6 @@ def test_live_page_connects_and_shows_the_work_cell(chromium_browser, tmp_path) 
         assert errors == [] and blocked == []
     finally:
         page.close()
-        del meshcat
 
 
 def test_replay_offline_ends_at_the_simulated_pose(replay) -> None:
@@ -217,6 +216,12 @@ def test_replay_offline_ends_at_the_simulated_pose(replay) -> None:
 
 def test_replay_opens_on_the_arm_the_cameras_and_the_path(replay, tmp_path) -> None:
     page, _, errors, _ = replay
+    # As it opens (the animation starts at 0), the arm is large in the view.
+    page.evaluate("() => viewer.animator.seek(0)")
+    shot = tmp_path / "replay_start.png"
+    arm = _coverage(page, (ARM, GRIPPER), _screenshot(page, shot), shot)
+    assert arm > 0.08, f"the arm covers {arm:.1%} of the opening view"
+    # At the end, the paths are drawn and in view with the cameras and the gripper.
     page.evaluate("() => viewer.animator.seek(viewer.animator.duration)")
     assert page.evaluate("(p) => ibvs.drawn(p)", f"{KNOT}/straight") >= 1
     assert page.evaluate("(p) => ibvs.drawn(p)", f"{KNOT}/executed") >= 2
