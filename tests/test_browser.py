@@ -20,9 +20,9 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from drake_ibvs.diagram.builder import build_diagram
 from drake_ibvs.diagram.meshcat_drawing import MESHCAT_FOV_DEG, frame_view
-from drake_ibvs.station.robot import add_robot
 from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.diagram.simulate import simulate
+from drake_ibvs.station.robot import add_robot
 
 SCENARIO = "paper-case1"
 #: Long enough for the exploration and the start of the servo along the plan.
