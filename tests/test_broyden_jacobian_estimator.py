@@ -325,3 +325,134 @@ def test_reexploring_is_ignored_without_refit_steps():
     driver.explore(Q_START, schedule)
     partial = 1.0 - 0.7**2  # the 0.51 of the partial Broyden steps, no fit
     np.testing.assert_allclose(driver.jacobian_output(), partial * J_true, rtol=1e-9)
+
+
+def test_new_inputs_have_sizes_and_leave_the_estimate_alone_unconnected():
+    est = BroydenJacobianEstimator(M)
+    assert est.GetInputPort("fresh").size() == 1
+    assert est.GetInputPort("reset").size() == 1
+    J_true = true_jacobian(10)
+    runs = []
+    for connect in (False, True):
+        est = BroydenJacobianEstimator(M, method="broyden", broyden_step=0.3, period=PERIOD)
+        driver = LinearPlantDriver(est, J_true)
+        if connect:
+            est.GetInputPort("fresh").FixValue(driver.context, [1.0])
+            est.GetInputPort("reset").FixValue(driver.context, [0.0])
+        driver.explore(Q_START, ExplorationSchedule(amplitude_rad=0.1, period=PERIOD))
+        runs.append(driver.jacobian_output())
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_a_point_hidden_at_the_last_sample_does_not_update_its_rows():
+    J_true = true_jacobian(11)
+    J_init = np.full((4 * M, N), 3.0)
+    est = BroydenJacobianEstimator(M, method="broyden", initial_jacobian=J_init)
+    driver = LinearPlantDriver(est, J_true)
+    q = np.zeros(N)
+    s = J_true @ q + driver.s0
+    s[0:2] = np.nan  # left point 0 hidden at the first sample only
+    driver.sample(q, s)
+    q = q + 0.05 * np.eye(N)[0]
+    driver.sample(q)  # seen now, not at the previous sample
+    J = driver.jacobian_output()
+    np.testing.assert_array_equal(J[0:2], J_init[0:2])
+    np.testing.assert_allclose(J[2:, 0], J_true[2:, 0], rtol=1e-9)
+
+
+def test_stale_frames_make_no_update_and_keep_the_previous_sample():
+    J_true = true_jacobian(12)
+    est = BroydenJacobianEstimator(M, method="broyden")
+    driver = LinearPlantDriver(est, J_true)
+    fresh = est.GetInputPort("fresh")
+    fresh.FixValue(driver.context, [1.0])
+    q0 = np.zeros(N)
+    driver.sample(q0)
+    s_held = J_true @ q0 + driver.s0
+    q = q0 + 0.05 * np.eye(N)[2]
+    fresh.FixValue(driver.context, [0.0])
+    driver.sample(q, s_held)  # the joints moved, the (held) image did not
+    np.testing.assert_array_equal(driver.jacobian_output(), 0.0)
+    fresh.FixValue(driver.context, [1.0])
+    driver.sample(q)  # the first fresh frame measures dq from the last fresh sample
+    np.testing.assert_allclose(driver.jacobian_output()[:, 2], J_true[:, 2], rtol=1e-9)
+    # Without the flag the held frame would have been read as "no image motion":
+    est2 = BroydenJacobianEstimator(M, method="broyden")
+    driver2 = LinearPlantDriver(est2, J_true)
+    driver2.sample(q0)
+    driver2.sample(q, s_held)
+    np.testing.assert_allclose(driver2.jacobian_output()[:, 2], 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["broyden", "rls"])
+def test_reset_throws_the_estimate_away_and_starts_a_new_fit(method):
+    J_true = true_jacobian(13)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    est = BroydenJacobianEstimator(
+        M,
+        method=method,
+        broyden_step=0.3,
+        initial_covariance=1e13,
+        period=PERIOD,
+        refit_steps=schedule.num_moves,
+    )
+    driver = LinearPlantDriver(est, J_true)
+    reset = est.GetInputPort("reset")
+    reset.FixValue(driver.context, [0.0])
+    q = driver.explore(Q_START, schedule)
+    assert np.any(driver.jacobian_output() != 0.0)
+    reset.FixValue(driver.context, [1.0])
+    driver.sample(q)
+    np.testing.assert_array_equal(driver.jacobian_output(), 0.0)  # back to initial_jacobian
+    reset.FixValue(driver.context, [0.0])
+    for k in range(schedule.num_moves):  # the moves of the re-exploration
+        q = q + schedule.command(k * PERIOD) * PERIOD
+        driver.sample(q)
+    scale = np.abs(J_true).max()
+    np.testing.assert_allclose(driver.jacobian_output(), J_true, atol=1e-9 * scale)
+
+
+def test_innovation_gate_keeps_one_outlier_from_bending_the_estimate():
+    J_true = true_jacobian(14)
+    rng = np.random.default_rng(15)
+    results = {}
+    for gate in (0.0, 4.0):
+        est = BroydenJacobianEstimator(
+            M, method="rls", initial_jacobian=J_true, innovation_gate=gate, period=PERIOD
+        )
+        driver = LinearPlantDriver(est, J_true)
+        q = np.zeros(N)
+        driver.sample(q)
+        for k in range(6):
+            q = q + rng.normal(scale=0.03, size=N)
+            s = J_true @ q + driver.s0 + rng.uniform(-1, 1, size=4 * M)
+            if k == 2:
+                s[6:8] += (40.0, -25.0)  # a reflection taken for left LED 3, for one frame
+            driver.sample(q, s)
+        results[gate] = (driver.jacobian_output(), est.rejected_points(driver.context))
+    scale = np.abs(J_true).max()
+    error_off = np.max(np.abs(results[0.0][0] - J_true)) / scale
+    error_on = np.max(np.abs(results[4.0][0] - J_true)) / scale
+    assert results[0.0][1] == 0
+    assert results[4.0][1] == 2  # the jump there and the jump back
+    assert error_on < 0.1 * error_off
+
+
+def test_innovation_gate_lets_a_wrong_estimate_be_corrected():
+    J_true = true_jacobian(16)
+    est = BroydenJacobianEstimator(
+        M, method="broyden", initial_jacobian=0.5 * J_true, innovation_gate=4.0
+    )
+    driver = LinearPlantDriver(est, J_true)
+    q = np.zeros(N)
+    driver.sample(q)
+    q = q + 0.05 * np.eye(N)[1]
+    driver.sample(q)  # every point's innovation is large: none is an outlier
+    assert est.rejected_points(driver.context) == 0
+    np.testing.assert_allclose(driver.jacobian_output()[:, 1], J_true[:, 1], rtol=1e-9)
+
+
+@pytest.mark.parametrize("kwargs", [{"innovation_gate": -1.0}, {"innovation_floor_px": np.nan}])
+def test_bad_gate_parameters_raise(kwargs):
+    with pytest.raises(DrakeIbvsError, match="innovation"):
+        BroydenJacobianEstimator(M, **kwargs)

@@ -213,3 +213,27 @@ def test_exploration_schedule_out_and_back():
 def test_exploration_schedule_rejects_bad_parameters(kwargs):
     with pytest.raises(DrakeIbvsError):
         ExplorationSchedule(**kwargs)
+
+
+def test_gate_innovations_skips_only_the_outlying_point():
+    from drake_ibvs.control.jacobian_update import gate_innovations
+
+    rng = np.random.default_rng(0)
+    J = rng.normal(scale=100.0, size=(20, 6))
+    dq = rng.normal(scale=0.02, size=6)
+    ds = J @ dq + rng.uniform(-2, 2, size=20)
+    gated, count = gate_innovations(J, ds, dq, gate=4.0, floor_px=10.0)
+    assert count == 0 and gated is ds
+    ds_bad = ds.copy()
+    ds_bad[8:10] += (30.0, 0.0)
+    ds_bad[0:2] = np.nan  # an unseen point is neither counted nor changed
+    gated, count = gate_innovations(J, ds_bad, dq, gate=4.0, floor_px=10.0)
+    assert count == 1
+    assert np.all(np.isnan(gated[8:10])) and np.all(np.isnan(gated[0:2]))
+    np.testing.assert_array_equal(gated[2:8], ds_bad[2:8])
+    np.testing.assert_array_equal(gated[10:], ds_bad[10:])
+    # Below the floor nothing is an outlier, however small the others' innovations.
+    exact = J @ dq
+    exact[4:6] += (6.0, 0.0)
+    assert gate_innovations(J, exact, dq, gate=4.0, floor_px=10.0)[1] == 0
+    assert gate_innovations(J, exact, dq, gate=4.0, floor_px=1.0)[1] == 1

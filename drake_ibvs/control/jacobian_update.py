@@ -20,6 +20,10 @@ Both updates
   that information (a per-row P would fix this at 4M times the state; not worth it for the
   short occlusions this library expects).
 
+Innovation gate (:func:`gate_innovations`): the rows of a point whose innovation ds - J dq is
+far larger than that of the other points are skipped, so that one bad measurement (a reflection
+taken for an LED, a noise burst) does not corrupt J.
+
 Guard on P (RLS). With rho < 1, P grows as rho^-k along joint directions that are not excited
 (the servo motion is nearly one-dimensional), which is "covariance wind-up". We clip P's
 eigenvalues to [min_covariance, max_covariance] after each update (and symmetrise it). This
@@ -43,10 +47,12 @@ from drake_ibvs.errors import DrakeIbvsError
 __all__ = [
     "DEFAULT_FORGETTING",
     "DEFAULT_INITIAL_COVARIANCE",
+    "DEFAULT_INNOVATION_FLOOR_PX",
     "DEFAULT_MIN_COVARIANCE",
     "DEFAULT_MIN_JOINT_STEP",
     "broyden_update",
     "broyden_update_unchecked",
+    "gate_innovations",
     "rls_update",
     "rls_update_unchecked",
 ]
@@ -62,6 +68,49 @@ DEFAULT_MIN_JOINT_STEP = 1e-4
 DEFAULT_INITIAL_COVARIANCE = 1e6
 #: Lower eigenvalue clip of P (rad^-2): keeps P positive definite under round-off.
 DEFAULT_MIN_COVARIANCE = 1e-9
+
+
+#: Innovations (pixel length per point) up to this always pass the gate: several times the
+#: length of the increment noise of two samples at the paper's +-3 px (about 3.5 px typical).
+DEFAULT_INNOVATION_FLOOR_PX = 10.0
+
+
+def gate_innovations(
+    J: np.ndarray,
+    ds: np.ndarray,
+    dq: np.ndarray,
+    gate: float,
+    floor_px: float = DEFAULT_INNOVATION_FLOOR_PX,
+) -> tuple[np.ndarray, int]:
+    """ds with the rows of the points that fail the innovation gate set to NaN.
+
+    The innovation of point p is e_p = |(ds - J dq)[2p : 2p + 2]| (pixels). With at least three
+    points seen, a point fails when e_p > max(gate * median_p(e_p), floor_px): the median over
+    the points of the same update is the robust scale (one outlier among 2M points moves it
+    little), and a J that is wrong for every point is not mistaken for outliers.
+
+    Args:
+        J: (4M, N) current estimate.
+        ds: (4M,) feature increment (pixels), NaN where unseen.
+        dq: (N,) joint increment (rad).
+        gate: k > 0.
+        floor_px: innovations up to this always pass (pixels).
+
+    Returns:
+        (ds, number of points that failed); ``ds`` itself when none did.
+    """
+    innovation = (ds - J @ dq).reshape(-1, 2)  # (2M, 2) pixels
+    length = np.hypot(innovation[:, 0], innovation[:, 1])  # (2M,), NaN where unseen
+    seen = np.isfinite(length)
+    if seen.sum() < 3:
+        return ds, 0
+    bound = max(gate * float(np.median(length[seen])), floor_px)
+    bad = seen & (length > bound)
+    if not bad.any():
+        return ds, 0
+    ds = ds.copy()
+    ds.reshape(-1, 2)[bad] = np.nan
+    return ds, int(bad.sum())
 
 
 def _check_shapes(J: np.ndarray, ds: np.ndarray, dq: np.ndarray) -> None:

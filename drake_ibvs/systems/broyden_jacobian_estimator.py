@@ -10,12 +10,18 @@ Ports (M feature points, N joints):
 * input ``q`` (N): measured joint positions (rad);
 * input ``reexploring`` (1, optional): the controller's flag; when it rises the estimator fits
   J afresh to the next ``refit_steps`` updates (below);
+* input ``fresh`` (1, optional): 0.0 when the features are a held copy of an older frame
+  (``FaultInjector``); such samples make no update (unconnected: every frame is fresh);
+* input ``reset`` (1, optional): 1.0 throws J away (back to ``initial_jacobian``) and starts a
+  new fit, as a re-exploration does (``FaultInjector``'s ``estimator_reset``; unconnected:
+  never);
 * output ``jacobian`` (4M * N): the estimate J, row-major (``J.reshape(4 * M, N)``).
 
 Discrete state, two groups: ``J`` (4M N, the output) and the estimator's memory, one vector
 laid out as P (N N), s_prev (4M), q_prev (N), q_hold (N), then the flags have_prev, have_hold,
-fitted (the updates made by the running fit), fit_steps (its length) and reexploring (the
-input's last value) — one vector, because each group costs a read and a write per update.
+fitted (the updates made by the running fit), fit_steps (its length), reexploring (the
+input's last value) and rejected (points gated so far) — one vector, because each group costs
+a read and a write per update.
 Every ``period`` s: with ds = s - s_prev and dq = q - q_prev, update J (and P); then (s, q)
 become the previous sample. If |dq| < ``min_joint_step`` the update is skipped and the
 previous sample is *kept*, so that a slow motion is still measured over a longer baseline.
@@ -33,6 +39,25 @@ Refit. A re-exploration (the ``reexploring`` input rising,
 :class:`~drake_ibvs.control.exploration.Reexploration`) starts such a fit again: P = p I, the
 current sample becomes the first of the new moves, and the next ``refit_steps`` updates fit J
 to them alone.
+
+Updates it cannot trust are skipped:
+
+* rows of points not seen now or at the previous sample (NaN in ds, left unchanged);
+* stale frames (``fresh`` < 0.5): no update, the previous sample is kept;
+* tiny joint motions (|dq| < ``min_joint_step``);
+* outliers (``innovation_gate`` = k > 0): outside a fit, the innovation of point p, the pixel
+  length e_p of its two rows of ds - J dq, is compared with the median over the points seen,
+  and the rows of every point with e_p > max(k median, ``innovation_floor_px``) are skipped in
+  that update. A point that jumps (a reflection taken for it, a burst) then does not bend J,
+  while a J that is wrong everywhere (large innovations on all points) is still corrected.
+  The median of the points of the same update is the robust scale: with M = 5 LEDs in two
+  images one outlier moves it little. During a fit from exploration J is unknown and the gate
+  is off.
+
+Reset (``reset`` >= 0.5): J = ``initial_jacobian``, P = p I and the next ``refit_steps`` (or
+``initial_fit_steps`` when 0) updates are a new least-squares fit starting at this sample.
+The controller's ``reset`` input starts a re-exploration at the same sample; its rising
+``reexploring`` one period later restarts the fit at the first sample of the moves.
 
 Sampling assumption: the features and the joint reading paired in an update must describe
 the same instant, otherwise ds and dq belong to different motions (fatal during the single-joint
@@ -54,9 +79,11 @@ from pydrake.systems.framework import Context, DiscreteValues
 from drake_ibvs.control.jacobian_update import (
     DEFAULT_FORGETTING,
     DEFAULT_INITIAL_COVARIANCE,
+    DEFAULT_INNOVATION_FLOOR_PX,
     DEFAULT_MIN_COVARIANCE,
     DEFAULT_MIN_JOINT_STEP,
     broyden_update_unchecked,
+    gate_innovations,
     rls_update_unchecked,
 )
 from drake_ibvs.errors import DrakeIbvsError
@@ -90,6 +117,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             (module docstring); 1 for the project's sampled feature sources.
         refit_steps: K >= 0, the length of the fit a re-exploration starts (normally
             ``ExplorationSchedule.num_moves``); 0 = ``reexploring`` is ignored.
+        innovation_gate: k >= 0 of the outlier gate (module docstring); 0 = no gate.
+        innovation_floor_px: innovations up to this (pixels, >= 0) always pass the gate.
     """
 
     def __init__(
@@ -107,6 +136,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         initial_fit_steps: int = 0,
         q_delay_periods: int = 0,
         refit_steps: int = 0,
+        innovation_gate: float = 0.0,
+        innovation_floor_px: float = DEFAULT_INNOVATION_FLOOR_PX,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -140,6 +171,14 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             )
         if int(refit_steps) != refit_steps or refit_steps < 0:
             raise DrakeIbvsError(f"refit_steps must be a non-negative integer, got {refit_steps}.")
+        if not (np.isfinite(innovation_gate) and innovation_gate >= 0.0):
+            raise DrakeIbvsError(
+                f"innovation_gate must be >= 0 (0 = no gate), got {innovation_gate}."
+            )
+        if not (np.isfinite(innovation_floor_px) and innovation_floor_px >= 0.0):
+            raise DrakeIbvsError(
+                f"innovation_floor_px must be >= 0 (pixels), got {innovation_floor_px}."
+            )
         if q_delay_periods not in (0, 1):
             raise DrakeIbvsError(
                 f"q_delay_periods must be 0 (features sampled with q) or 1 (features one "
@@ -158,6 +197,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._initial_fit_steps = int(initial_fit_steps)
         self._q_delay_periods = int(q_delay_periods)
         self._refit_steps = int(refit_steps)
+        self._innovation_gate = float(innovation_gate)
+        self._innovation_floor_px = float(innovation_floor_px)
         self._initial_P = (initial_covariance * np.eye(self._num_joints)).ravel()  # P_0 = p I
         shape = (self._num_features, self._num_joints)
 
@@ -173,10 +214,13 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             J0 = J0.reshape(shape)
             if not np.all(np.isfinite(J0)):
                 raise DrakeIbvsError("initial_jacobian must be finite.")
+        self._J0 = J0.ravel().copy()
 
         self._features_port = self.DeclareVectorInputPort("features", self._num_features)
         self._q_port = self.DeclareVectorInputPort("q", self._num_joints)
         self._reexploring_port = self.DeclareVectorInputPort("reexploring", 1)
+        self._fresh_port = self.DeclareVectorInputPort("fresh", 1)
+        self._reset_port = self.DeclareVectorInputPort("reset", 1)
         self._J_index = self.DeclareDiscreteState(J0.ravel())
         self._memory = _MemoryLayout.of(self._num_features, self._num_joints)
         memory = np.zeros(self._memory.size)
@@ -221,6 +265,11 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         memory = context.get_discrete_state(self._memory_index).get_value()
         return memory[self._memory.P].reshape(self._num_joints, self._num_joints).copy()
 
+    def rejected_points(self, context: Context) -> int:
+        """How many point measurements the innovation gate has skipped in ``context``."""
+        memory = context.get_discrete_state(self._memory_index).get_value()
+        return int(memory[self._memory.rejected])
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         layout = self._memory
         memory = context.get_discrete_state(self._memory_index).get_value().copy()
@@ -243,6 +292,15 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
                 memory[layout.fit_steps] = self._refit_steps
                 memory[layout.have_prev] = 0.0
             memory[layout.reexploring] = reexploring
+        if self._reset_port.HasValue(context) and self._reset_port.Eval(context)[0] > 0.5:
+            # Throw J away; a new fit starts at this sample (module docstring).
+            discrete_state.set_value(self._J_index, self._J0)
+            memory[layout.P] = self._initial_P
+            memory[layout.fitted] = 0.0
+            memory[layout.fit_steps] = self._refit_steps or self._initial_fit_steps
+            memory[layout.have_prev] = 0.0
+        if self._fresh_port.HasValue(context) and self._fresh_port.Eval(context)[0] < 0.5:
+            q = None  # a held frame: nothing new to learn from, keep the previous sample
         if q is None:
             discrete_state.set_value(self._memory_index, memory)
             return
@@ -259,6 +317,11 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
                 J = self.jacobian(context)
                 fitted = memory[layout.fitted]
                 fitting = fitted < memory[layout.fit_steps]
+                if self._innovation_gate > 0.0 and not fitting:
+                    ds, rejected = gate_innovations(
+                        J, ds, dq, self._innovation_gate, self._innovation_floor_px
+                    )
+                    memory[layout.rejected] += rejected
                 if fitting or self._method == "rls":
                     J, P = rls_update_unchecked(
                         J,
@@ -297,6 +360,7 @@ class _MemoryLayout:
     fitted: int
     fit_steps: int
     reexploring: int
+    rejected: int
     size: int
 
     @classmethod
@@ -307,4 +371,4 @@ class _MemoryLayout:
             slice(int(a), int(b)) for a, b in zip(np.r_[0, ends[:-1]], ends, strict=True)
         )
         flags = int(ends[-1])
-        return cls(P, s_prev, q_prev, q_hold, *range(flags, flags + 5), flags + 5)
+        return cls(P, s_prev, q_prev, q_hold, *range(flags, flags + 6), flags + 6)
