@@ -295,3 +295,211 @@ def test_bad_reexploration_raises(kwargs):
         Reexploration(**kwargs)
     with pytest.raises(DrakeIbvsError, match="exploration schedule"):
         IbvsController(M, reexploration=Reexploration())
+
+
+def servo_inputs(J_true: np.ndarray, q: np.ndarray, q_star: np.ndarray) -> dict:
+    return {
+        "features": features(J_true, q),
+        "reference": features(J_true, q_star),
+        "reference_rate": np.zeros(4 * M),
+        "jacobian": J_true.ravel(),
+    }
+
+
+def run_updates(controller, context, times, **inputs):
+    """Fix ``inputs`` (values or callables of k) and make one update at each time."""
+    outputs = []
+    for k, t in enumerate(times):
+        context.SetTime(t)
+        for name, value in inputs.items():
+            controller.GetInputPort(name).FixValue(context, value(k) if callable(value) else value)
+        context.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(context))
+        outputs.append(
+            {
+                name: np.asarray(controller.GetOutputPort(name).Eval(context)).copy()
+                for name in (
+                    "joint_velocity_command",
+                    "waiting",
+                    "hold_reference",
+                    "reexploring",
+                    "singular",
+                    "joint_limit",
+                )
+            }
+        )
+    return outputs
+
+
+def test_new_ports_and_their_default_values():
+    c = IbvsController(M)
+    assert c.GetInputPort("fresh").size() == 1
+    assert c.GetInputPort("reset").size() == 1
+    assert c.GetInputPort("joint_positions").size() == N
+    ctx = c.CreateDefaultContext()
+    for name in ("hold_reference", "waiting", "singular", "joint_limit"):
+        assert c.GetOutputPort(name).size() == 1
+        assert c.GetOutputPort(name).Eval(ctx)[0] == 0.0
+    # With the guards off and the new inputs unconnected, the command is the plain law's.
+    J_true = true_jacobian(3)
+    inputs = servo_inputs(J_true, Q0, Q0 + 0.05)
+    plain = one_update(IbvsController(M), **inputs)
+    fresh = one_update(IbvsController(M), fresh=[1.0], reset=[0.0], **inputs)
+    np.testing.assert_array_equal(plain, fresh)
+    assert np.any(plain != 0.0)
+
+
+def test_too_few_points_in_one_image_stops_the_arm_and_holds_the_reference():
+    J_true = true_jacobian(4)
+    inputs = servo_inputs(J_true, Q0, Q0 + 0.05)
+    s = inputs["features"].copy()
+    s[0:6] = np.nan  # left points 0, 1, 2 unseen: 2 of 5 left
+    inputs["features"] = s
+    assert np.any(one_update(IbvsController(M), **inputs) != 0.0)  # no guard: goes on
+    c = IbvsController(M, min_points_per_camera=3)
+    ctx = c.CreateDefaultContext()
+    (out,) = run_updates(c, ctx, [5.0], **inputs)
+    np.testing.assert_array_equal(out["joint_velocity_command"], 0.0)
+    assert out["waiting"][0] == 1 and c.waiting(ctx) == 1
+    assert out["hold_reference"][0] == 1.0
+    s[0:2] = inputs["reference"][0:2]  # a third left point comes back
+    (out,) = run_updates(c, ctx, [5.1], **{**inputs, "features": s})
+    assert out["waiting"][0] == 0 and out["hold_reference"][0] == 0.0
+    assert np.any(out["joint_velocity_command"] != 0.0)
+
+
+def test_stale_frames_hold_the_last_command_then_stop_the_arm():
+    J_true = true_jacobian(5)
+    inputs = servo_inputs(J_true, Q0, Q0 + 0.05)
+    c = IbvsController(M, max_stale_periods=2)
+    ctx = c.CreateDefaultContext()
+    fresh = [1.0, 0.0, 0.0, 0.0, 1.0]
+    outs = run_updates(c, ctx, 5.0 + T * np.arange(5), fresh=lambda k: [fresh[k]], **inputs)
+    first = outs[0]["joint_velocity_command"]
+    assert np.any(first != 0.0)
+    for k in (1, 2):  # held
+        np.testing.assert_array_equal(outs[k]["joint_velocity_command"], first)
+        assert outs[k]["waiting"][0] == 0
+    np.testing.assert_array_equal(outs[3]["joint_velocity_command"], 0.0)
+    assert outs[3]["waiting"][0] == 2 and outs[3]["hold_reference"][0] == 1.0
+    assert outs[4]["waiting"][0] == 0
+    np.testing.assert_array_equal(outs[4]["joint_velocity_command"], first)  # same inputs
+
+
+def test_reset_starts_a_reexploration_without_a_policy():
+    J_true = true_jacobian(6)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=T)
+    c = IbvsController(M, exploration=schedule)
+    ctx = c.CreateDefaultContext()
+    times = 5.0 + T * np.arange(3)
+    reset = [0.0, 1.0, 0.0]
+    outs = run_updates(
+        c, ctx, times, reset=lambda k: [reset[k]], **servo_inputs(J_true, Q0, Q0 + 0.05)
+    )
+    assert outs[0]["reexploring"][0] == 0.0
+    for k in (1, 2):
+        assert outs[k]["reexploring"][0] == 1.0 and outs[k]["hold_reference"][0] == 1.0
+        np.testing.assert_array_equal(
+            outs[k]["joint_velocity_command"], schedule.command((k - 1) * T)
+        )
+    assert c.reexploration_count(ctx) == 0  # not counted against a policy's max_count
+    # During the start-up exploration a reset changes nothing.
+    c2 = IbvsController(M, exploration=schedule)
+    ctx2 = c2.CreateDefaultContext()
+    (out,) = run_updates(c2, ctx2, [0.3], reset=[1.0], **servo_inputs(J_true, Q0, Q0))
+    np.testing.assert_array_equal(out["joint_velocity_command"], schedule.command(0.3))
+
+
+def test_near_a_singularity_the_command_stays_bounded_and_is_reported():
+    J_true = true_jacobian(7)
+    U, sigma, Vt = np.linalg.svd(J_true, full_matrices=False)
+    sigma[-1] = 1e-3  # px/rad: a singular direction
+    J_singular = (U * sigma) @ Vt
+    inputs = servo_inputs(J_true, Q0, Q0)
+    inputs["jacobian"] = J_singular.ravel()
+    error = 10.0 * U[:, -1]  # an image error along the singular direction, 10 px
+    inputs["reference"] = inputs["features"] - error
+    damping = 1.0
+    c = IbvsController(M, max_joint_velocity=None, damping=damping, singular_threshold=5.0)
+    ctx = c.CreateDefaultContext()
+    (out,) = run_updates(c, ctx, [5.0], **inputs)
+    assert out["singular"][0] == 1.0
+    assert c.min_singular_value(ctx) == pytest.approx(1e-3, rel=1e-6)
+    # |J^+ b| <= |b| / (2 mu) for the damped pseudo-inverse, b = lambda (s* - s).
+    bound = c.gain * np.linalg.norm(error) / (2.0 * damping)
+    assert np.linalg.norm(out["joint_velocity_command"]) <= bound * (1 + 1e-9)
+    (out,) = run_updates(c, ctx, [5.1], **{**inputs, "jacobian": J_true.ravel()})
+    assert out["singular"][0] == 0.0 and c.min_singular_value(ctx) > 5.0
+
+
+def test_joint_limits_keep_q_inside_and_the_other_joints_take_over():
+    J_true = true_jacobian(8)
+    q_star = Q0 + np.array([0.3, -0.2, 0.25, 0.3, -0.2, 0.2])
+    limits = np.column_stack([Q0 - 3.0, Q0 + 3.0])
+    limits[0, 1] = Q0[0] + 0.15  # joint 1 may move 0.15 rad up, the goal wants 0.3
+    margin = 0.02
+    c = IbvsController(
+        M, max_joint_velocity=None, damping=0.0, joint_limits=limits, joint_limit_margin=margin
+    )
+    unconnected, _ = build_loop(c, J_true, features(J_true, q_star))
+    # build_loop leaves joint_positions unconnected: evaluating it must say so.
+    with pytest.raises(DrakeIbvsError, match="joint_positions"):
+        unconnected.AdvanceTo(T)
+
+    builder = DiagramBuilder()
+    controller = builder.AddSystem(
+        IbvsController(
+            M, max_joint_velocity=None, damping=0.0, joint_limits=limits, joint_limit_margin=margin
+        )
+    )
+    integrator = builder.AddSystem(Integrator(N))
+    plant = builder.AddSystem(AffineSystem(D=J_true, y0=S0))
+    builder.Connect(integrator.get_output_port(), plant.get_input_port())
+    builder.Connect(integrator.get_output_port(), controller.GetInputPort("joint_positions"))
+    builder.Connect(plant.get_output_port(), controller.GetInputPort("features"))
+    builder.Connect(controller.GetOutputPort("joint_velocity_command"), integrator.get_input_port())
+    ref = builder.AddSystem(ConstantVectorSource(features(J_true, q_star)))
+    rate = builder.AddSystem(ConstantVectorSource(np.zeros(4 * M)))
+    J_source = builder.AddSystem(ConstantVectorSource(J_true.ravel()))
+    builder.Connect(ref.get_output_port(), controller.GetInputPort("reference"))
+    builder.Connect(rate.get_output_port(), controller.GetInputPort("reference_rate"))
+    builder.Connect(J_source.get_output_port(), controller.GetInputPort("jacobian"))
+    simulator = Simulator(builder.Build())
+    root = simulator.get_mutable_context()
+    integrator.set_integral_value(integrator.GetMyMutableContextFromRoot(root), Q0)
+    highest = -np.inf
+    for k in range(1, 60):
+        simulator.AdvanceTo(k * T)
+        q = joint_positions(simulator, integrator)
+        highest = max(highest, q[0])
+    assert highest <= limits[0, 1] - margin + 1e-9
+    assert q[0] == pytest.approx(limits[0, 1] - margin, abs=1e-6)  # resting on its margin
+    ctx = controller.GetMyContextFromRoot(simulator.get_context())
+    assert controller.GetOutputPort("joint_limit").Eval(ctx)[0] == 1.0
+    # The other joints take over: the image error is the least-squares one of the free joints
+    # (joint 1 held), far below that of stopping every joint when joint 1 reaches its margin
+    # (a uniform scaling; with the exact J the joints move on the straight line to q*).
+    s_err = features(J_true, q) - features(J_true, q_star)
+    fraction = (0.15 - margin) / 0.3
+    stopped = features(J_true, Q0 + (q_star - Q0) * fraction) - features(J_true, q_star)
+    free = np.arange(1, N)
+    target = features(J_true, q_star) - S0 - J_true[:, 0] * q[0]
+    best = np.linalg.lstsq(J_true[:, free], target, rcond=None)[0]
+    np.testing.assert_allclose(q[free], best, atol=1e-4)
+    assert np.linalg.norm(s_err) < 0.5 * np.linalg.norm(stopped)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"min_points_per_camera": 6},
+        {"min_points_per_camera": -1},
+        {"max_stale_periods": -1},
+        {"joint_limits": np.zeros((6, 2))},
+        {"joint_limits": np.zeros((5, 2))},
+        {"joint_limit_margin": -0.1, "joint_limits": [[-1, 1]] * 6},
+        {"singular_threshold": -1.0},
+    ],
+)
+def test_bad_fault_guard_parameters_raise(kwargs):
+    with pytest.raises(DrakeIbvsError):
+        IbvsController(M, **kwargs)

@@ -11,7 +11,12 @@ from drake_ibvs.control import (
     joint_velocity_limits,
     scale_to_limits,
 )
-from drake_ibvs.control.ibvs_law import ibvs_joint_velocity_unchecked
+from drake_ibvs.control.ibvs_law import (
+    ibvs_joint_velocity_unchecked,
+    ibvs_servo_command,
+    joint_rate_bounds,
+    saturate_to_joint_rates,
+)
 from drake_ibvs.errors import DrakeIbvsError
 
 M, N = 5, 6
@@ -177,3 +182,47 @@ def test_bad_parameters_raise(J, kwargs):
 def test_shape_mismatch_raises(J):
     with pytest.raises(DrakeIbvsError):
         ibvs_joint_velocity(J, np.zeros(4 * M + 1), np.zeros(4 * M + 1), gain=1.0)
+
+
+def test_joint_rate_bounds_keep_the_next_position_inside_the_margin():
+    limits = np.array([[-1.0, 1.0], [-1.0, 1.0], [-1.0, 1.0]])
+    q = np.array([0.0, 0.94, 1.2])  # inside; near the upper margin; beyond the upper limit
+    lower, upper = joint_rate_bounds(q, limits, 0.05, 0.1)
+    np.testing.assert_allclose(q + 0.1 * upper, [0.95, 0.95, 1.2])  # the last may only stay
+    np.testing.assert_allclose(q + 0.1 * lower, [-0.95, -0.95, -0.95])
+    assert np.all(lower <= 0.0) and np.all(upper >= 0.0)
+
+
+def test_saturation_holds_a_joint_at_its_bound_and_resolves_the_others():
+    rng = np.random.default_rng(0)
+    J = rng.normal(scale=100.0, size=(20, 6))
+    b = rng.normal(scale=50.0, size=20)
+    q_dot = damped_least_squares(J, b, 0.0)
+    lower, upper = np.full(6, -np.inf), np.full(6, np.inf)
+    same, bound = saturate_to_joint_rates(J, b, q_dot, lower, upper, 0.0)
+    np.testing.assert_array_equal(same, q_dot)
+    assert not bound.any()
+    joint = int(np.argmax(np.abs(q_dot)))
+    cap = 0.5 * abs(q_dot[joint])
+    lower[joint], upper[joint] = -cap, cap
+    limited, bound = saturate_to_joint_rates(J, b, q_dot, lower, upper, 0.0)
+    assert bound.tolist() == [i == joint for i in range(6)]
+    assert limited[joint] == pytest.approx(np.sign(q_dot[joint]) * cap)
+    free = np.arange(6) != joint
+    expected = np.linalg.lstsq(J[:, free], b - J[:, joint] * limited[joint], rcond=None)[0]
+    np.testing.assert_allclose(limited[free], expected, rtol=1e-9)
+
+
+def test_servo_command_without_bounds_is_the_plain_law():
+    rng = np.random.default_rng(1)
+    J = rng.normal(scale=100.0, size=(20, 6))
+    s, s_star, rate = rng.uniform(0, 300, size=(3, 20))
+    s[4:6] = np.nan
+    limits = np.array([1.0, 1, 1, 2, 2, 2])
+    plain = ibvs_joint_velocity_unchecked(J, s, s_star, 2.0, rate, limits, 1.0)
+    command = ibvs_servo_command(J, s, s_star, 2.0, rate, limits, 1.0, singular_values=True)
+    np.testing.assert_allclose(command.q_dot, plain, rtol=1e-12)
+    rows = np.isfinite(s)
+    expected_sigma = np.linalg.svd(J[rows], compute_uv=False)[-1]
+    assert command.min_singular_value == pytest.approx(expected_sigma)
+    assert not command.limited.any()

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from drake_ibvs.control import ExplorationSchedule, broyden_update, rls_update
+from drake_ibvs.control.jacobian_update import gate_innovations
 from drake_ibvs.errors import DrakeIbvsError
 
 M, N = 5, 6
@@ -216,8 +217,6 @@ def test_exploration_schedule_rejects_bad_parameters(kwargs):
 
 
 def test_gate_innovations_skips_only_the_outlying_point():
-    from drake_ibvs.control.jacobian_update import gate_innovations
-
     rng = np.random.default_rng(0)
     J = rng.normal(scale=100.0, size=(20, 6))
     dq = rng.normal(scale=0.02, size=6)

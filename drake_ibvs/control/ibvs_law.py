@@ -18,6 +18,13 @@ a relative error (mu / sigma)^2. Image Jacobians are ~1e2-1e3 px/rad, so mu = 1 
 the well-conditioned law by < 1e-4. ``damping=0`` gives the plain pseudo-inverse (singular values
 below the usual max(shape) * eps * sigma_max are dropped).
 
+Joint limits (:func:`joint_rate_bounds`, :func:`saturate_to_joint_rates`). The command is held
+for a period dt; a joint whose next position q + dt q_dot would leave its limits (less a margin)
+is held at the velocity that reaches the margin, and the other joints take over its share of
+the task (a saturation with re-solve, the simplest of the task-priority schemes; ViSP's
+``vpServo`` adds a secondary task in the null space of J, which a 4M x 6 image Jacobian of
+rank 6 does not have).
+
 Gain schedule. With pixel noise the command at the goal is J^+ lambda n: the arm jitters about
 the goal by an amount that grows with lambda (in the weak directions of J, ~1 / sigma_min rad
 per pixel). A :class:`GainSchedule` lowers the gain near the goal only,
@@ -43,11 +50,15 @@ __all__ = [
     "DEFAULT_GAIN",
     "GainSchedule",
     "PUMA560_MAX_JOINT_VELOCITY",
+    "ServoCommand",
     "damped_least_squares",
     "damped_pseudo_inverse",
     "ibvs_joint_velocity",
     "ibvs_joint_velocity_unchecked",
+    "ibvs_servo_command",
+    "joint_rate_bounds",
     "joint_velocity_limits",
+    "saturate_to_joint_rates",
     "scale_to_limits",
 ]
 
@@ -280,3 +291,132 @@ def ibvs_joint_velocity_unchecked(
         desired_rate = desired_rate + feedforward
     q_dot = damped_least_squares(J_used, desired_rate, damping)
     return scale_to_limits(q_dot, limits)
+
+
+def joint_rate_bounds(
+    q: np.ndarray, joint_limits: np.ndarray, margin: float, period: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Joint velocities that keep q + period q_dot inside the limits shrunk by ``margin``.
+
+    A joint already beyond a (shrunk) limit may stand still or move back, never further out.
+
+    Args:
+        q: (N,) joint positions (rad).
+        joint_limits: (N, 2) [lower, upper] (rad).
+        margin: distance kept from each limit (rad, >= 0).
+        period: the time the command is held (s).
+
+    Returns:
+        (lower, upper): (N,) velocity bounds (rad/s), lower <= 0 <= upper.
+    """
+    lower = np.minimum(0.0, (joint_limits[:, 0] + margin - q) / period)
+    upper = np.maximum(0.0, (joint_limits[:, 1] - margin - q) / period)
+    return lower, upper
+
+
+def saturate_to_joint_rates(
+    J: np.ndarray,
+    desired_rate: np.ndarray,
+    q_dot: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    damping: float = DEFAULT_DAMPING,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Clamp the joints that leave [lower, upper] and give their share of the task to the rest.
+
+    Each joint whose velocity is outside its bounds is fixed at the bound it crosses; the free
+    joints solve the damped least-squares task J_free q_free = desired_rate - J_fixed q_fixed
+    again, until no free joint leaves its bounds (at most N rounds). The feature motion then
+    stays as close to the desired one as the free joints allow, unlike a uniform scaling
+    (which would stop every joint when one reaches its limit) or a plain clip (which would
+    bend the motion and leave the other joints unaware).
+
+    Args:
+        J: (r, N) the Jacobian rows in use.
+        desired_rate: (r,) the wanted feature velocity (pixels/s).
+        q_dot: (N,) the unconstrained solution.
+        lower, upper: (N,) velocity bounds (rad/s) with lower <= 0 <= upper.
+        damping: mu of the re-solves.
+
+    Returns:
+        (q_dot, bound): (N,) the command and (N,) bool, the joints held at a bound.
+    """
+    q_dot = np.asarray(q_dot, dtype=float)
+    bound = np.zeros(q_dot.shape, dtype=bool)
+    fixed_rate = np.zeros_like(q_dot)
+    for _ in range(q_dot.size):
+        out = ~bound & ((q_dot < lower) | (q_dot > upper))
+        if not out.any():
+            break
+        fixed_rate[out] = np.clip(q_dot[out], lower[out], upper[out])
+        bound |= out
+        q_dot = fixed_rate.copy()
+        free = ~bound
+        if free.any():
+            rest = desired_rate - J[:, bound] @ fixed_rate[bound]
+            q_dot[free] = damped_least_squares(J[:, free], rest, damping)
+    return q_dot, bound
+
+
+@dataclass(frozen=True)
+class ServoCommand:
+    """The command of :func:`ibvs_servo_command` and what shaped it.
+
+    Attributes:
+        q_dot: (N,) joint velocity (rad/s).
+        min_singular_value: the smallest singular value of the Jacobian rows used
+            (pixels/rad; NaN when not asked for or no row was usable).
+        limited: (N,) bool, the joints a position limit held.
+    """
+
+    q_dot: np.ndarray
+    min_singular_value: float
+    limited: np.ndarray
+
+
+def ibvs_servo_command(
+    J: np.ndarray,
+    s: np.ndarray,
+    s_star: np.ndarray,
+    gain: float | GainSchedule,
+    s_star_rate: np.ndarray | None,
+    limits: np.ndarray | None,
+    damping: float,
+    rate_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+    singular_values: bool = False,
+) -> ServoCommand:
+    """:func:`ibvs_joint_velocity_unchecked` with joint-position limits and a conditioning
+    report.
+
+    The damped law bounds the command near a singularity: |q_dot| <= |desired rate| / (2 mu)
+    whatever the smallest singular value (module docstring).
+
+    Args:
+        J, s, s_star, gain, s_star_rate, limits, damping: as
+            :func:`ibvs_joint_velocity_unchecked` (checked arrays).
+        rate_bounds: (lower, upper) of :func:`joint_rate_bounds`, or None (no position limit).
+        singular_values: report the smallest singular value of the rows used.
+    """
+    n = J.shape[1]
+    rows = np.isfinite(s) & np.isfinite(s_star) & np.isfinite(J).all(axis=1)
+    if not rows.any():
+        return ServoCommand(np.zeros(n), math.nan, np.zeros(n, dtype=bool))
+    all_rows = bool(rows.all())
+    J_used = J if all_rows else J[rows]
+    error = s - s_star if all_rows else s[rows] - s_star[rows]
+    if isinstance(gain, GainSchedule):
+        gain = gain(math.sqrt(error @ error / error.size))
+    desired_rate = -gain * error
+    if s_star_rate is not None:
+        feedforward = s_star_rate if all_rows else s_star_rate[rows]
+        desired_rate = desired_rate + np.where(np.isfinite(feedforward), feedforward, 0.0)
+    q_dot = damped_least_squares(J_used, desired_rate, damping)
+    limited = np.zeros(n, dtype=bool)
+    if rate_bounds is not None:
+        q_dot, limited = saturate_to_joint_rates(
+            J_used, desired_rate, q_dot, rate_bounds[0], rate_bounds[1], damping
+        )
+    sigma_min = math.nan
+    if singular_values:
+        sigma_min = float(np.linalg.svd(J_used, compute_uv=False)[-1])
+    return ServoCommand(scale_to_limits(q_dot, limits), sigma_min, limited)

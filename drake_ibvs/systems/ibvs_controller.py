@@ -9,8 +9,20 @@ Ports (M feature points, N joints):
 * input ``reference_rate`` (4M): ds*/dt (pixels/s), read only when ``feedforward``;
 * input ``jacobian`` (4M * N): the estimated J, row-major;
 * output ``joint_velocity_command`` (N, rad/s), a zero-order hold of the discrete state;
-* output ``reexploring`` (1): 1.0 while a re-exploration runs, else 0.0 (for the planner's
-  ``hold`` and the estimator's ``reexploring`` inputs).
+* input ``fresh`` (1, optional): 0.0 when ``features`` is a held copy of an older frame
+  (``FaultInjector``); unconnected: every frame is fresh;
+* input ``reset`` (1, optional): 1.0 when the Jacobian estimate has been thrown away (the
+  estimator's ``reset``); the controller then explores again; unconnected: never;
+* input ``joint_positions`` (N, needed with ``joint_limits``): measured q (rad);
+* output ``reexploring`` (1): 1.0 while a re-exploration runs, else 0.0 (for the estimator's
+  ``reexploring`` input, and the planner's ``hold`` when ``hold_reference`` is not used);
+* output ``hold_reference`` (1): 1.0 while s*(t) should stand still: a re-exploration runs or
+  the controller waits with the arm stopped (for the planner's ``hold``);
+* output ``waiting`` (1): why the arm is stopped: 0 not waiting, 1 too few points seen
+  (``WAITING_FOR_POINTS``), 2 the frames are stale for too long (``WAITING_FOR_FRAMES``);
+* output ``singular`` (1): 1.0 when the smallest singular value of the Jacobian rows used is
+  below ``singular_threshold``;
+* output ``joint_limit`` (1): 1.0 when a joint limit held the last command.
 
 Every ``period`` s the held command is recomputed: while the exploration schedule is active
 it is the schedule's command (the inputs are not read); afterwards it is eq. 12,
@@ -24,7 +36,25 @@ after the start-up exploration, the RMS of s - s* over the coordinates seen exce
 ``tracking_error_px``, the controller runs the exploration schedule again from the current
 pose (the same moves, out and back) and raises ``reexploring`` for its duration; at most
 ``max_count`` times, ``min_interval_s`` of servo apart. The features lag the joints by a
-period, so the planner and the estimator see the flag one period after the first move.
+period, so the planner and the estimator see the flag one period after the first move. A
+``reset`` also starts one (it does not count against ``max_count``; during the start-up
+exploration it is ignored: that exploration is already running).
+
+Faults (all off by default, the command is then computed as before):
+
+* fewer than ``min_points_per_camera`` points seen in either image: the command is zero and
+  the controller waits (``waiting`` = 1) until enough are seen again; the planner holds s*(t)
+  meanwhile if ``hold_reference`` drives its ``hold``. With the M = 5 LEDs, 3 per image keeps
+  the 6 x 6 normal matrix of 12 rows well posed for an estimated J;
+* a stale frame (``fresh`` = 0): the previous command is held for up to
+  ``max_stale_periods`` consecutive periods (the arm goes on along the plan, the features
+  would only show an old position); beyond, zero and ``waiting`` = 2;
+* ``joint_limits`` (N, 2): the command is saturated so that q + period q_dot stays
+  ``joint_limit_margin`` inside them, the other joints taking over
+  (:func:`~drake_ibvs.control.ibvs_law.saturate_to_joint_rates`); ``joint_limit`` reports it.
+  The exploratory moves are not limited;
+* ``singular_threshold`` > 0: ``singular`` reports when the smallest singular value of the
+  rows used falls below it. The damped law keeps the command bounded anyway.
 """
 
 from __future__ import annotations
@@ -42,12 +72,27 @@ from drake_ibvs.control.ibvs_law import (
     PUMA560_MAX_JOINT_VELOCITY,
     GainSchedule,
     ibvs_joint_velocity_unchecked,
+    ibvs_servo_command,
+    joint_rate_bounds,
     joint_velocity_limits,
 )
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
-__all__ = ["IbvsController"]
+__all__ = [
+    "DEFAULT_JOINT_LIMIT_MARGIN",
+    "WAITING_FOR_FRAMES",
+    "WAITING_FOR_POINTS",
+    "IbvsController",
+]
+
+#: ``waiting`` codes.
+WAITING_FOR_POINTS = 1
+WAITING_FOR_FRAMES = 2
+#: Distance kept from a joint limit (rad, about 3 deg).
+DEFAULT_JOINT_LIMIT_MARGIN = 0.05
+# The status vector: [waiting, singular, joint_limit, consecutive stale frames, sigma_min].
+_WAITING, _SINGULAR, _LIMITED, _STALE, _SIGMA = range(5)
 
 # Tolerance for "the exploration period is an integer multiple of the controller period" and
 # for "the exploration speed is within the limits".
@@ -72,6 +117,13 @@ class IbvsController(NoWitnessLeafSystem):
         damping: mu >= 0 of the damped least-squares pseudo-inverse (pixels/rad).
         num_joints: N >= 1.
         reexploration: when to run ``exploration`` again (module docstring), or None.
+        min_points_per_camera: wait with the arm stopped while fewer points are seen in
+            either image (0: never wait).
+        max_stale_periods: stale frames over which the last command is held (>= 0).
+        joint_limits: None or (N, 2) [lower, upper] joint limits (rad).
+        joint_limit_margin: distance kept from them (rad, >= 0).
+        singular_threshold: report ``singular`` below this smallest singular value (pixels /
+            rad; 0: not computed).
     """
 
     def __init__(
@@ -89,6 +141,11 @@ class IbvsController(NoWitnessLeafSystem):
         gain_at_goal: float | None = None,
         gain_error_scale_px: float = 10.0,
         reexploration: Reexploration | None = None,
+        min_points_per_camera: int = 0,
+        max_stale_periods: int = 3,
+        joint_limits: np.ndarray | Sequence[Sequence[float]] | None = None,
+        joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN,
+        singular_threshold: float = 0.0,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -132,21 +189,72 @@ class IbvsController(NoWitnessLeafSystem):
         if reexploration is not None and exploration is None:
             raise DrakeIbvsError("reexploration needs an exploration schedule to run again.")
         self._reexploration = reexploration
+        if int(min_points_per_camera) != min_points_per_camera or not (
+            0 <= min_points_per_camera <= self._num_points
+        ):
+            raise DrakeIbvsError(
+                f"min_points_per_camera must be an integer in [0, {self._num_points}] (M), got "
+                f"{min_points_per_camera}."
+            )
+        if int(max_stale_periods) != max_stale_periods or max_stale_periods < 0:
+            raise DrakeIbvsError(
+                f"max_stale_periods must be a non-negative integer, got {max_stale_periods}."
+            )
+        if not (np.isfinite(joint_limit_margin) and joint_limit_margin >= 0.0):
+            raise DrakeIbvsError(
+                f"joint_limit_margin must be >= 0 (rad), got {joint_limit_margin}."
+            )
+        if not (np.isfinite(singular_threshold) and singular_threshold >= 0.0):
+            raise DrakeIbvsError(
+                f"singular_threshold must be >= 0 (pixels/rad), got {singular_threshold}."
+            )
+        self._joint_limits = None
+        if joint_limits is not None:
+            limits = np.asarray(joint_limits, dtype=float)
+            if limits.shape != (self._num_joints, 2) or not np.all(
+                limits[:, 0] + 2.0 * joint_limit_margin < limits[:, 1]
+            ):
+                raise DrakeIbvsError(
+                    f"joint_limits must be ({self._num_joints}, 2) [lower, upper] rad with "
+                    f"lower + 2 margin < upper (margin {joint_limit_margin} rad), got "
+                    f"{np.asarray(joint_limits).tolist()}."
+                )
+            self._joint_limits = limits
+        self._min_points = int(min_points_per_camera)
+        self._max_stale = int(max_stale_periods)
+        self._joint_limit_margin = float(joint_limit_margin)
+        self._singular_threshold = float(singular_threshold)
+        self._guarded = bool(
+            self._min_points or self._joint_limits is not None or self._singular_threshold
+        )
 
         n = self._num_features
         self._features_port = self.DeclareVectorInputPort("features", n)
         self._reference_port = self.DeclareVectorInputPort("reference", n)
         self._reference_rate_port = self.DeclareVectorInputPort("reference_rate", n)
         self._jacobian_port = self.DeclareVectorInputPort("jacobian", n * self._num_joints)
+        self._fresh_port = self.DeclareVectorInputPort("fresh", 1)
+        self._reset_port = self.DeclareVectorInputPort("reset", 1)
+        self._q_port = self.DeclareVectorInputPort("joint_positions", self._num_joints)
         self._command_index = self.DeclareDiscreteState(self._num_joints)
         # [start time of the running re-exploration (NaN: none yet), how many so far]
         self._reexploration_index = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
         self._reexploring_index = self.DeclareDiscreteState(1)
+        status = np.zeros(5)
+        status[_SIGMA] = np.nan
+        self._status_index = self.DeclareDiscreteState(status)
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._command_port = self.DeclareStateOutputPort(
             "joint_velocity_command", self._command_index
         )
         self.DeclareStateOutputPort("reexploring", self._reexploring_index)
+        for name, calc in (
+            ("hold_reference", self._calc_hold_reference),
+            ("waiting", lambda context, out: self._calc_status(context, out, _WAITING)),
+            ("singular", lambda context, out: self._calc_status(context, out, _SINGULAR)),
+            ("joint_limit", lambda context, out: self._calc_status(context, out, _LIMITED)),
+        ):
+            self.DeclareVectorOutputPort(name, 1, calc, prerequisites_of_calc={self.xd_ticket()})
 
     def _check_exploration(self, exploration: ExplorationSchedule) -> None:
         if exploration.num_joints != self._num_joints:
@@ -193,6 +301,29 @@ class IbvsController(NoWitnessLeafSystem):
         """How many re-explorations have started in ``context``."""
         return int(context.get_discrete_state(self._reexploration_index).GetAtIndex(1))
 
+    def waiting(self, context: Context) -> int:
+        """Why the arm is stopped in ``context``: 0 (not), ``WAITING_FOR_POINTS`` or
+        ``WAITING_FOR_FRAMES``."""
+        return int(context.get_discrete_state(self._status_index).GetAtIndex(_WAITING))
+
+    def min_singular_value(self, context: Context) -> float:
+        """The smallest singular value of the Jacobian rows of the last command (pixels/rad;
+        NaN unless ``singular_threshold`` > 0)."""
+        return float(context.get_discrete_state(self._status_index).GetAtIndex(_SIGMA))
+
+    def _calc_status(self, context: Context, output, index: int) -> None:
+        output.SetAtIndex(0, context.get_discrete_state(self._status_index).GetAtIndex(index))
+
+    def _calc_hold_reference(self, context: Context, output) -> None:
+        reexploring = context.get_discrete_state(self._reexploring_index).GetAtIndex(0)
+        waiting = context.get_discrete_state(self._status_index).GetAtIndex(_WAITING)
+        output.SetAtIndex(0, 1.0 if reexploring > 0.5 or waiting > 0.5 else 0.0)
+
+    @property
+    def joint_limits(self) -> np.ndarray | None:
+        """(N, 2) joint limits (rad), or None."""
+        return None if self._joint_limits is None else self._joint_limits.copy()
+
     @property
     def max_joint_velocity(self) -> np.ndarray | None:
         """(N,) joint velocity limits (rad/s), or None."""
@@ -228,7 +359,7 @@ class IbvsController(NoWitnessLeafSystem):
     def _reexploring_since(self, t: float, start: float) -> float | None:
         """Time since the start of the running re-exploration (s), or None; ``start`` is when
         the last one began (NaN: none yet)."""
-        if self._reexploration is None:
+        if self._exploration is None:
             return None
         since = t - start  # NaN before the first one
         if since < self._exploration.duration - _RELATIVE_TOLERANCE * self._period:
@@ -243,20 +374,119 @@ class IbvsController(NoWitnessLeafSystem):
             return False
         if count >= policy.max_count:
             return False
+        s = self._features_port.Eval(context)
+        if self._too_few_points(s):  # waiting for the points, not lost on the track
+            return False
         if count and t < start + self._exploration.duration + policy.min_interval_s - 1e-9:
             return False
-        error = self._features_port.Eval(context) - self._reference_port.Eval(context)
+        error = s - self._reference_port.Eval(context)
         seen = error[np.isfinite(error)]
         return bool(seen.size) and math.sqrt(seen @ seen / seen.size) > policy.tracking_error_px
+
+    def _too_few_points(self, s: np.ndarray) -> bool:
+        """Fewer than ``min_points_per_camera`` points of ``s`` (4M,) seen in an image."""
+        if not self._min_points:
+            return False
+        seen = np.isfinite(s[0::2])  # (2M,) left points then right
+        m = self._num_points
+        return min(int(seen[:m].sum()), int(seen[m:].sum())) < self._min_points
+
+    def _reset_requested(self, context: Context, t: float) -> bool:
+        """Whether a ``reset`` starts a re-exploration at t (module docstring)."""
+        return (
+            self._exploration is not None
+            and not self._exploration.is_exploring(t)
+            and self._reset_port.HasValue(context)
+            and self._reset_port.Eval(context)[0] > 0.5
+        )
+
+    def _guarded_command(
+        self, context: Context, t: float, since: float | None, stale: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The command and the new status vector when a fault guard is on (module
+        docstring)."""
+        previous = context.get_discrete_state(self._status_index).get_value()
+        status = np.array([0.0, 0.0, 0.0, previous[_STALE], np.nan])
+        n = self._num_joints
+        exploring = self._exploration is not None and (
+            self._exploration.is_exploring(t) or since is not None
+        )
+        if exploring:
+            status[_STALE] = 0.0
+            return self._command(context, t, since), status
+        s_star = self._reference_port.Eval(context)
+        if not math.isfinite(s_star.sum()):  # the planner has not planned yet
+            status[_STALE] = 0.0
+            return np.zeros(n), status
+        if stale:
+            status[_STALE] += 1.0
+            was_servoing = not (
+                context.get_discrete_state(self._reexploring_index).GetAtIndex(0) > 0.5
+                or (
+                    self._exploration is not None
+                    and self._exploration.is_exploring(t - self._period)
+                )
+            )
+            if status[_STALE] <= self._max_stale and was_servoing:
+                status[_SINGULAR], status[_LIMITED] = previous[_SINGULAR], previous[_LIMITED]
+                status[_SIGMA] = previous[_SIGMA]
+                command = context.get_discrete_state(self._command_index).get_value().copy()
+                return command, status
+            status[_WAITING] = WAITING_FOR_FRAMES
+            return np.zeros(n), status
+        status[_STALE] = 0.0
+        s = self._features_port.Eval(context)
+        if self._too_few_points(s):
+            status[_WAITING] = WAITING_FOR_POINTS
+            return np.zeros(n), status
+        J = self._jacobian_port.Eval(context).reshape(self._num_features, n)
+        rate = self._reference_rate_port.Eval(context) if self._feedforward else None
+        bounds = None
+        if self._joint_limits is not None:
+            if not self._q_port.HasValue(context):
+                raise DrakeIbvsError(
+                    "IbvsController: joint_limits need the joint_positions input (the measured "
+                    "q); connect it."
+                )
+            q = np.asarray(self._q_port.Eval(context), dtype=float)
+            bounds = joint_rate_bounds(
+                q, self._joint_limits, self._joint_limit_margin, self._period
+            )
+        command = ibvs_servo_command(
+            J,
+            s,
+            s_star,
+            self._gain,
+            rate,
+            self._limits,
+            self._damping,
+            bounds,
+            singular_values=self._singular_threshold > 0.0,
+        )
+        status[_LIMITED] = 1.0 if command.limited.any() else 0.0
+        status[_SIGMA] = command.min_singular_value
+        status[_SINGULAR] = 1.0 if command.min_singular_value < self._singular_threshold else 0.0
+        return command.q_dot, status
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         t = context.get_time()
         start, count = context.get_discrete_state(self._reexploration_index).get_value()
-        if self._should_reexplore(context, t, start, count):
-            discrete_state.set_value(self._reexploration_index, [t, count + 1.0])
+        stale = self._fresh_port.HasValue(context) and self._fresh_port.Eval(context)[0] < 0.5
+        reset = self._reset_requested(context, t)
+        if reset or (not stale and self._should_reexplore(context, t, start, count)):
+            discrete_state.set_value(
+                self._reexploration_index, [t, count + (0.0 if reset else 1.0)]
+            )
             discrete_state.set_value(self._reexploring_index, [1.0])
             discrete_state.set_value(self._command_index, self._exploration.command(0.0))
+            if self._guarded or self._fresh_port.HasValue(context):
+                discrete_state.set_value(self._status_index, [0.0, 0.0, 0.0, 0.0, np.nan])
             return
         since = self._reexploring_since(t, start)
         discrete_state.set_value(self._reexploring_index, [0.0 if since is None else 1.0])
-        discrete_state.set_value(self._command_index, self._command(context, t, since))
+        if not (self._guarded or self._fresh_port.HasValue(context)):
+            discrete_state.set_value(self._command_index, self._command(context, t, since))
+            return
+        command, status = self._guarded_command(context, t, since, stale)
+        discrete_state.set_value(self._command_index, command)
+        discrete_state.set_value(self._status_index, status)
