@@ -7,7 +7,19 @@ import numpy as np
 import pytest
 
 from drake_ibvs.errors import DrakeIbvsError
-from drake_ibvs.vision.blobs import detect_colored_blobs, reference_hues
+from drake_ibvs.vision.blobs import (
+    BLOB_AMBIGUOUS,
+    BLOB_MISSING,
+    BLOB_OK,
+    BLOB_PARTIAL,
+    BLOB_SMALL,
+    BLOB_SPLIT,
+    BlobRules,
+    detect_colored_blobs,
+    find_blob_candidates,
+    reference_hues,
+    select_led_blobs,
+)
 
 LED_COLORS = np.array(
     [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0]]
@@ -108,3 +120,94 @@ def test_hole_filling_removes_highlight_bias() -> None:
     holed, _ = detect_colored_blobs(img, LED_COLORS[1:2], fill_holes=False)
     assert np.linalg.norm(filled[0] - 50.0) < 0.2
     assert np.linalg.norm(holed[0] - 50.0) > np.linalg.norm(filled[0] - 50.0)
+
+
+def _scene(centres: np.ndarray, radius: float = 6.0, size=(160, 200)) -> np.ndarray:
+    img = np.full((*size, 3), 110, dtype=np.uint8)
+    for c, col in zip(centres, LED_COLORS[: len(centres)], strict=True):
+        _shaded_disc(img, c, radius, col)
+    return img
+
+
+CENTRES = np.array([[30.0, 40.0], [80.0, 40.0], [130.0, 40.0], [55.0, 110.0], [105.0, 110.0]])
+
+
+def _judge(img: np.ndarray, **kwargs) -> list:
+    return select_led_blobs(find_blob_candidates(img, LED_COLORS), BlobRules(), **kwargs)
+
+
+def test_whole_leds_are_accepted_with_the_plain_centroids() -> None:
+    img = _scene(CENTRES)
+    choices = _judge(img)
+    assert [c.status for c in choices] == [BLOB_OK] * 5
+    uv, _ = detect_colored_blobs(img, LED_COLORS)
+    np.testing.assert_array_equal(np.array([c.blobs[0].centroid for c in choices]), uv)
+    assert all(0.75 < c.blobs[0].fill < 0.95 for c in choices)
+
+
+def test_an_led_split_by_a_link_is_not_seen() -> None:
+    img = _scene(CENTRES)
+    cv2.rectangle(img, (77, 20), (80, 60), (90, 90, 90), -1)  # a thin link across LED 1
+    uv, found = detect_colored_blobs(img, LED_COLORS)
+    assert found[1] and np.linalg.norm(uv[1] - CENTRES[1]) > 1.0  # the old rule: biased
+    choices = _judge(img)
+    assert choices[1].status == BLOB_SPLIT
+    assert [c.status for i, c in enumerate(choices) if i != 1] == [BLOB_OK] * 4
+
+
+def test_an_led_partly_hidden_is_not_seen() -> None:
+    img = _scene(CENTRES)
+    cv2.rectangle(img, (132, 20), (150, 60), (90, 90, 90), -1)  # hides 40 % of LED 2
+    uv, found = detect_colored_blobs(img, LED_COLORS)
+    assert found[2] and np.linalg.norm(uv[2] - CENTRES[2]) > 1.0
+    assert _judge(img)[2].status == BLOB_PARTIAL
+
+
+def test_an_led_much_smaller_than_expected_is_not_seen() -> None:
+    img = _scene(CENTRES[:4])
+    _shaded_disc(img, CENTRES[4], 2.5, LED_COLORS[4])  # round, but a sixth of the others
+    choices = _judge(img)
+    assert choices[4].status == BLOB_SMALL
+    # Against its own recent area: a round blob at half its recent area (a round hole
+    # in front of it) is not trusted either.
+    img = _scene(CENTRES)
+    area = find_blob_candidates(img, LED_COLORS)[0][0].area
+    recent = np.full(5, np.nan)
+    recent[0] = 2.5 * area
+    assert _judge(img, recent_area=recent)[0].status == BLOB_SMALL
+    recent[0] = 1.2 * area
+    assert _judge(img, recent_area=recent)[0].status == BLOB_OK
+
+
+def test_a_missing_led_leaves_the_others_right() -> None:
+    img = _scene(CENTRES)  # all drawn, then LED 2 covered by a grey object
+    cv2.rectangle(img, (120, 30), (140, 50), (110, 110, 110), -1)
+    choices = _judge(img)
+    assert choices[2].status == BLOB_MISSING
+    for k in (0, 1, 3, 4):
+        assert choices[k].status == BLOB_OK
+        np.testing.assert_allclose(choices[k].blobs[0].centroid, CENTRES[k], atol=0.3)
+
+
+def test_a_reflection_of_an_led_colour_is_ambiguous_until_tracking_resolves_it() -> None:
+    img = _scene(CENTRES)
+    _shaded_disc(img, np.array([170.0, 130.0]), 6.0, LED_COLORS[3])  # a same-size reflection
+    choices = _judge(img)
+    assert choices[3].status == BLOB_AMBIGUOUS and len(choices[3].blobs) == 2
+    _, found = detect_colored_blobs(img, LED_COLORS)
+    assert found[3]  # the old rule picked one of them silently
+    last = np.full((5, 2), np.nan)
+    last[3] = CENTRES[3] + [4.0, -3.0]  # where LED 3 was one frame ago
+    choices = _judge(img, last_centroid=last)
+    assert choices[3].status == BLOB_OK
+    np.testing.assert_allclose(choices[3].blobs[0].centroid, CENTRES[3], atol=0.3)
+    # If the blob where the LED was is cut, the whole reflection is not taken for it.
+    cv2.rectangle(img, (57, 95), (70, 125), (90, 90, 90), -1)
+    assert _judge(img, last_centroid=last)[3].status == BLOB_PARTIAL
+
+
+def test_bad_blob_rules_raise() -> None:
+    with pytest.raises(DrakeIbvsError, match="min_fill"):
+        BlobRules(min_fill=1.5)
+    with pytest.raises(DrakeIbvsError, match="max_jump_px"):
+        BlobRules(max_jump_px=0.0)

@@ -30,13 +30,16 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.epipolar import symmetric_epipolar_distance
 from drake_ibvs.systems.stereo_feature_extractor import (
+    BLOB_EPIPOLAR,
     StereoFeatureExtractor,
     camera_info_from_pinhole,
     make_rgbd_sensor,
     pinhole_from_camera_info,
 )
-from drake_ibvs.vision.pinhole import PinholeCamera, stereo_measurement
+from drake_ibvs.vision.blobs import BLOB_AMBIGUOUS
+from drake_ibvs.vision.pinhole import PinholeCamera, rpy_to_rotation, stereo_measurement
 
 LED_COLORS = np.array(
     [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 1.0, 0.0], [1.0, 0.0, 1.0]]
@@ -64,7 +67,7 @@ def test_fixed_images_layout() -> None:
     sys.GetInputPort("left_image").FixValue(ctx, _image(left))
     sys.GetInputPort("right_image").FixValue(ctx, _image(right))
     assert np.all(np.isnan(sys.GetOutputPort("features").Eval(ctx)))
-    ctx.SetDiscreteState(sys.EvalUniquePeriodicDiscreteUpdate(ctx))
+    sys.sample_now(ctx)
     f = sys.GetOutputPort("features").Eval(ctx)
     v = sys.GetOutputPort("visibility").Eval(ctx)
     assert f.shape == (20,) and v.shape == (10,)
@@ -191,3 +194,141 @@ def test_rendered_features_agree_with_projection(renderer: str, request) -> None
     np.testing.assert_allclose(
         np.mean(features[:10].reshape(5, 2) - uv_naive, axis=0), [-0.5, -0.5], atol=0.2
     )
+
+
+# --- Honest visibility: the extractor over a sequence of synthetic stereo frames ------------
+
+# The paper rig (drake_ibvs.diagram.robot.DEFAULT_CAMERAS) and a rigid set of 5 LEDs.
+_RIG = (
+    PinholeCamera.from_pose(300, 300, 700.0, [-0.88, -0.18, 1.0], [-1.3164, 0.0, -1.5708]),
+    PinholeCamera.from_pose(300, 300, 700.0, [-0.75, -0.67, 1.0], [-1.3161, 0.0, -1.0579]),
+)
+_LEDS_G = 2.0 * np.array(
+    [[0.0, 0.0, 0.0], [0.06, 0.0, 0.0], [0.0, 0.06, 0.0], [0.05, 0.05, 0.03], [-0.04, 0.03, 0.04]]
+)
+_LED_RADIUS_M = 0.009
+
+
+def _pose_points(k: int) -> np.ndarray:
+    """(5, 3) world LED centres at pose k of a slow, tumbling motion near the point both
+    cameras look at, (0.12, -0.18, 1.26)."""
+    R = rpy_to_rotation([0.3 * np.sin(0.4 * k), 0.25 * np.cos(0.3 * k), 0.2 * k])
+    return _LEDS_G @ R.T + np.array([0.1 + 0.005 * k, -0.2 + 0.004 * k, 1.25 - 0.004 * k])
+
+
+def _render(points_W: np.ndarray, camera: PinholeCamera, hide=(), extra=()) -> np.ndarray:
+    """Discs of the LEDs' projected size; ``hide``: LEDs not drawn; ``extra``: (uv, colour
+    index) discs of LED colours drawn too (reflections)."""
+    img = np.full((camera.height, camera.width, 3), 100, np.uint8)
+    uv, depth = camera.project(points_W)
+    radius = camera.fx * _LED_RADIUS_M / depth
+    for k, (c, r) in enumerate(zip(uv, radius, strict=True)):
+        if k not in hide:
+            cv2.circle(
+                img,
+                (int(c[0] * 16), int(c[1] * 16)),
+                int(r * 16),
+                tuple(float(x) for x in 230 * LED_COLORS[k]),
+                -1,
+                cv2.LINE_AA,
+                4,
+            )
+    for c, k in extra:
+        cv2.circle(
+            img,
+            (int(c[0] * 16), int(c[1] * 16)),
+            int(radius[k] * 16),
+            tuple(float(x) for x in 230 * LED_COLORS[k]),
+            -1,
+            cv2.LINE_AA,
+            4,
+        )
+    return img
+
+
+def _truth(points_W: np.ndarray) -> np.ndarray:
+    return np.concatenate([cam.project(points_W)[0] for cam in _RIG])  # (10, 2)
+
+
+def _run_frames(extractor, context, frames):
+    """Feed (left, right) image pairs; return the last features (10, 2) and visibility."""
+    for left, right in frames:
+        extractor.GetInputPort("left_image").FixValue(context, _image(left))
+        extractor.GetInputPort("right_image").FixValue(context, _image(right))
+        extractor.sample_now(context)
+    features = extractor.GetOutputPort("features").Eval(context).reshape(10, 2)
+    return features, extractor.GetOutputPort("visibility").Eval(context)
+
+
+def _learn(num_frames: int = 11):
+    extractor = StereoFeatureExtractor(LED_COLORS, period=0.1)
+    context = extractor.CreateDefaultContext()
+    frames = [tuple(_render(_pose_points(k), cam) for cam in _RIG) for k in range(num_frames)]
+    features, visibility = _run_frames(extractor, context, frames)
+    np.testing.assert_array_equal(visibility, 1.0)
+    np.testing.assert_allclose(features, _truth(_pose_points(num_frames - 1)), atol=0.5)
+    return extractor, context
+
+
+def test_the_extractor_learns_the_epipolar_geometry_from_the_leds():
+    extractor, context = _learn()
+    memory = extractor.memory(context)
+    assert memory.fundamental is not None and len(memory.left_points) >= 30
+    points = _pose_points(40)  # a pose it has not seen
+    uv = _truth(points)
+    assert np.max(symmetric_epipolar_distance(memory.fundamental, uv[:5], uv[5:])) < 1.0
+
+
+def test_a_reflection_is_told_from_the_led_by_the_epipolar_check():
+    k = 12
+    points = _pose_points(k)
+    uv = _truth(points)
+    reflection = uv[3] + [45.0, 30.0]  # same colour and size as LED 3, off its epipolar line
+    hidden_frame = (_render(points, _RIG[0], hide=(3,)), _render(points, _RIG[1]))
+    frame = (_render(points, _RIG[0], extra=[(reflection, 3)]), _render(points, _RIG[1]))
+    # Knowing F: LED 3 is found although it was not seen at the previous frame (no tracking).
+    extractor, context = _learn()
+    features, visibility = _run_frames(extractor, context, [hidden_frame, frame])
+    np.testing.assert_array_equal(visibility, 1.0)
+    np.testing.assert_allclose(features[3], uv[3], atol=0.5)
+    # Not knowing F yet: the two blobs cannot be told apart, LED 3 is not seen on the left.
+    fresh = StereoFeatureExtractor(LED_COLORS, period=0.1)
+    fresh_context = fresh.CreateDefaultContext()
+    features, visibility = _run_frames(fresh, fresh_context, [frame])
+    assert visibility[3] == 0.0 and np.all(np.isnan(features[3]))
+    assert visibility.sum() == 9
+    assert fresh.memory(fresh_context).status[3] == BLOB_AMBIGUOUS
+
+
+def test_a_reflection_where_the_led_is_hidden_fails_the_epipolar_check():
+    k = 12
+    points = _pose_points(k)
+    uv = _truth(points)
+    # LED 1 is hidden on the right, and a reflection of its colour appears elsewhere there.
+    hidden_frame = (_render(points, _RIG[0]), _render(points, _RIG[1], hide=(1,)))
+    frame = (
+        _render(points, _RIG[0]),
+        _render(points, _RIG[1], hide=(1,), extra=[(uv[6] + [-40.0, 35.0], 1)]),
+    )
+    extractor, context = _learn()
+    features, visibility = _run_frames(extractor, context, [hidden_frame, frame])
+    assert visibility[1] == 0.0 and visibility[6] == 0.0
+    assert extractor.memory(context).status[6] == BLOB_EPIPOLAR
+    others = [i for i in range(10) if i not in (1, 6)]
+    np.testing.assert_allclose(features[others], uv[others], atol=0.5)
+
+
+def test_plain_rule_without_blob_rules():
+    points = _pose_points(3)
+    uv = _truth(points)
+    left = _render(points, _RIG[0], extra=[(uv[3] + [45.0, 30.0], 3)])
+    right = _render(points, _RIG[1])
+    plain = StereoFeatureExtractor(LED_COLORS, period=0.1, blob_rules=None)
+    _, visibility = plain.extract(left, right)
+    np.testing.assert_array_equal(visibility, 1.0)  # the reflection is taken silently
+    with pytest.raises(DrakeIbvsError, match="fill_holes"):
+        StereoFeatureExtractor(LED_COLORS, fill_holes=False)
+    with pytest.raises(DrakeIbvsError, match="epipolar"):
+        StereoFeatureExtractor(LED_COLORS, epipolar_tolerance_px=0.0)
+    with pytest.raises(DrakeIbvsError, match="min_fundamental_points"):
+        StereoFeatureExtractor(LED_COLORS, min_fundamental_points=5)

@@ -8,8 +8,31 @@ Ports of :class:`StereoFeatureExtractor`
   (pixel-centre convention, sub-pixel), NaN where a colour was not found.
 - output ``visibility``: (2M,) 1.0 / 0.0, left points then right points.
 
-The images are evaluated only inside the periodic discrete update (offset 0, so at t = 0,
+The images are evaluated only inside the periodic update (offset 0, so at t = 0,
 ``period``, ...), so the renderer runs once per camera sample, not once per plant step.
+
+Honest visibility
+-----------------
+Each image's blobs of each LED hue are judged by :func:`drake_ibvs.vision.blobs.select_led_blobs`
+(``blob_rules``): an LED split by a link, cut (not round) or much smaller than its recent area
+or than the other LEDs is *not seen*, rather than passed on as a biased centroid; of several
+whole blobs of its hue the one where the LED just was is taken. What remains ambiguous, and
+every LED seen in both images, then meets a stereo consistency rule: once the extractor knows
+the epipolar geometry, the left and right blobs of an LED must lie within
+``epipolar_tolerance_px`` of each other's epipolar lines (symmetric epipolar distance).
+Exactly one pair passing resolves an ambiguity; a single pair failing marks the LED not seen in
+both images (one of the two is something else, e.g. a reflection where the LED is hidden).
+
+The fundamental matrix is estimated on line, from the LEDs alone (no calibration, no ground
+truth): every frame in which each LED is a single whole blob in both images, and which differs
+from the last frame kept by more than 2 px, adds its M correspondences (the last
+``max_fundamental_points`` are kept); F is fitted (``estimate_fundamental``, LMedS then Sampson
+refinement) once ``min_fundamental_points`` are known and again every 10 frames added, and used
+only if the median epipolar distance of its own correspondences is below 1 px. The exploratory
+moves of the first 1.2 s give it 13 distinct frames (65 correspondences) of a rigid LED set in
+general poses.
+
+``blob_rules=None`` restores the plain rule: the largest blob of each hue, no checks.
 
 Camera helpers
 --------------
@@ -24,9 +47,11 @@ convention (see :mod:`drake_ibvs.vision.pinhole`).
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
 from numpy.typing import ArrayLike
-from pydrake.common.value import Value
+from pydrake.common.value import AbstractValue, Value
 from pydrake.geometry import (
     ClippingRange,
     ColorRenderCamera,
@@ -36,20 +61,82 @@ from pydrake.geometry import (
     RenderCameraCore,
 )
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import Context, DiscreteValues
+from pydrake.systems.framework import Context, State
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.epipolar import estimate_fundamental, symmetric_epipolar_distance
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
-from drake_ibvs.vision.blobs import detect_colored_blobs, reference_hues
+from drake_ibvs.vision.blobs import (
+    BLOB_OK,
+    BlobRules,
+    LedChoice,
+    detect_colored_blobs,
+    find_blob_candidates,
+    reference_hues,
+    select_led_blobs,
+)
 from drake_ibvs.vision.pinhole import PinholeCamera
 
 __all__ = [
+    "BLOB_EPIPOLAR",
+    "ExtractorMemory",
     "StereoFeatureExtractor",
     "camera_info_from_pinhole",
     "make_rgbd_sensor",
     "pinhole_from_camera_info",
 ]
+
+
+#: Status of an LED whose left and right blobs fail the epipolar check (after the codes of
+#: :mod:`drake_ibvs.vision.blobs`).
+BLOB_EPIPOLAR = 6
+# Frames whose LEDs moved less than this (pixels, max over coordinates) add no correspondences.
+_MIN_NEW_VIEW_PX = 2.0
+# F is refitted after this many new frames.
+_REFIT_FRAMES = 10
+# F is used only if its own correspondences' median epipolar distance is below this (pixels).
+_MAX_FIT_RESIDUAL_PX = 1.0
+
+
+@dataclass(frozen=True)
+class ExtractorMemory:
+    """The extractor's abstract state (immutable; each sample stores a new one).
+
+    Attributes:
+        last_centroid: (2M, 2) the centroids accepted at the last sample, NaN where not seen.
+        recent_area: (2M,) running mean of each LED's accepted blob areas (pixels), NaN
+            before the first.
+        left_points, right_points: (K, 2) the LED correspondences kept for F.
+        last_view: (2M, 2) the last frame whose correspondences were kept, or None.
+        fundamental: (3, 3) F with x_R^T F x_L = 0, or None (not yet known).
+        frames_since_fit: frames added since F was last fitted.
+        status: (2M,) the last sample's verdict per point (``BLOB_*`` codes).
+    """
+
+    last_centroid: np.ndarray
+    recent_area: np.ndarray
+    left_points: np.ndarray
+    right_points: np.ndarray
+    last_view: np.ndarray | None
+    fundamental: np.ndarray | None
+    frames_since_fit: int
+    status: np.ndarray
+
+    @classmethod
+    def empty(cls, num_points: int) -> ExtractorMemory:
+        """The memory before the first sample, for M = ``num_points`` LEDs."""
+        m = num_points
+        return cls(
+            np.full((2 * m, 2), np.nan),
+            np.full(2 * m, np.nan),
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            None,
+            None,
+            0,
+            np.zeros(2 * m, dtype=int),
+        )
 
 
 def camera_info_from_pinhole(camera: PinholeCamera) -> CameraInfo:
@@ -116,13 +203,25 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
     Args:
         colors: (M, 3) LED colours, RGB in [0, 1], in feature order.
         period: sampling period, seconds (paper: 0.1).
+        blob_rules: when a blob is trusted as an LED (module docstring); None: the largest
+            blob of each hue, unchecked.
+        epipolar_tolerance_px: the stereo consistency bound (pixels, > 0).
+        min_fundamental_points: correspondences needed before F is fitted (>= 8).
+        max_fundamental_points: correspondences kept for F (>= min_fundamental_points).
         **detector_options: passed to :func:`drake_ibvs.vision.blobs.detect_colored_blobs`
             (``min_saturation``, ``min_value``, ``max_hue_distance``, ``min_area``,
             ``fill_holes``).
     """
 
     def __init__(
-        self, colors: ArrayLike, period: float = 0.1, **detector_options: float | bool | None
+        self,
+        colors: ArrayLike,
+        period: float = 0.1,
+        blob_rules: BlobRules | None = BlobRules(),  # noqa: B008 (frozen, immutable)
+        epipolar_tolerance_px: float = 3.0,
+        min_fundamental_points: int = 30,
+        max_fundamental_points: int = 150,
+        **detector_options: float | bool | None,
     ) -> None:
         super().__init__()
         c = np.asarray(colors, dtype=float)
@@ -138,15 +237,36 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
         }
         if unknown:
             raise DrakeIbvsError(f"unknown detector options {sorted(unknown)}.")
+        if blob_rules is not None and not detector_options.get("fill_holes", True):
+            raise DrakeIbvsError("blob_rules judge filled blobs; use fill_holes=True with them.")
+        if not (np.isfinite(epipolar_tolerance_px) and epipolar_tolerance_px > 0.0):
+            raise DrakeIbvsError(
+                f"epipolar_tolerance_px must be > 0 (pixels), got {epipolar_tolerance_px}."
+            )
+        if int(min_fundamental_points) != min_fundamental_points or min_fundamental_points < 8:
+            raise DrakeIbvsError(
+                f"min_fundamental_points must be an integer >= 8, got {min_fundamental_points}."
+            )
+        if max_fundamental_points < min_fundamental_points:
+            raise DrakeIbvsError(
+                f"max_fundamental_points ({max_fundamental_points}) must be >= "
+                f"min_fundamental_points ({min_fundamental_points})."
+            )
         self._colors = c
         self._options = dict(detector_options)
+        self._candidate_options = {k: v for k, v in self._options.items() if k != "fill_holes"}
+        self._rules = blob_rules
+        self._epipolar_tolerance = float(epipolar_tolerance_px)
+        self._min_f_points = int(min_fundamental_points)
+        self._max_f_points = int(max_fundamental_points)
         m = c.shape[0]
         self._num_points = m
         self._left_port = self.DeclareAbstractInputPort("left_image", Value[ImageRgba8U]())
         self._right_port = self.DeclareAbstractInputPort("right_image", Value[ImageRgba8U]())
         self._features_index = self.DeclareDiscreteState(np.full(4 * m, np.nan))
         self._visibility_index = self.DeclareDiscreteState(np.zeros(2 * m))
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
+        self._memory_index = self.DeclareAbstractState(AbstractValue.Make(ExtractorMemory.empty(m)))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
         self.DeclareStateOutputPort("features", self._features_index)
         self.DeclareStateOutputPort("visibility", self._visibility_index)
 
@@ -155,17 +275,145 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
         """M, the number of LEDs."""
         return self._num_points
 
-    def extract(self, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Features (4M,) and visibility (2M,) from two (H, W, 3|4) uint8 images."""
-        uv_l, ok_l = detect_colored_blobs(left, self._colors, **self._options)
-        uv_r, ok_r = detect_colored_blobs(right, self._colors, **self._options)
-        features = np.concatenate([uv_l.reshape(-1), uv_r.reshape(-1)])
-        visibility = np.concatenate([ok_l, ok_r]).astype(float)
-        return features, visibility
+    def memory(self, context: Context) -> ExtractorMemory:
+        """The extractor's memory in ``context`` (its ``status`` says why an LED is not
+        seen)."""
+        return context.get_abstract_state(self._memory_index).get_value()
 
-    def _sample(self, context: Context, discrete_state: DiscreteValues) -> None:
+    def extract(
+        self, left: np.ndarray, right: np.ndarray, memory: ExtractorMemory | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Features (4M,) and visibility (2M,) from two (H, W, 3|4) uint8 images.
+
+        Without ``memory`` the blobs are judged on these images alone (no tracking, no
+        epipolar check).
+        """
+        return self.extract_with_memory(left, right, memory)[:2]
+
+    def extract_with_memory(
+        self, left: np.ndarray, right: np.ndarray, memory: ExtractorMemory | None = None
+    ) -> tuple[np.ndarray, np.ndarray, ExtractorMemory]:
+        """:meth:`extract`, and the memory after these images."""
+        m = self._num_points
+        if memory is None:
+            memory = ExtractorMemory.empty(m)
+        if self._rules is None:
+            uv_l, ok_l = detect_colored_blobs(left, self._colors, **self._options)
+            uv_r, ok_r = detect_colored_blobs(right, self._colors, **self._options)
+            features = np.concatenate([uv_l.reshape(-1), uv_r.reshape(-1)])
+            visibility = np.concatenate([ok_l, ok_r]).astype(float)
+            return features, visibility, memory
+        choices = []
+        for image, points in ((left, slice(0, m)), (right, slice(m, 2 * m))):
+            candidates = find_blob_candidates(image, self._colors, **self._candidate_options)
+            choices.append(
+                select_led_blobs(
+                    candidates,
+                    self._rules,
+                    memory.recent_area[points],
+                    memory.last_centroid[points],
+                )
+            )
+        uv, status, areas = self._pair(choices[0], choices[1], memory.fundamental)
+        seen = status == BLOB_OK
+        uv[~seen] = np.nan
+        features = uv.reshape(-1)
+        visibility = seen.astype(float)
+        recent = np.where(
+            seen,
+            np.where(np.isnan(memory.recent_area), areas, 0.5 * (memory.recent_area + areas)),
+            memory.recent_area,
+        )
+        simple = all(c.status == BLOB_OK for side in choices for c in side)
+        memory = replace(memory, last_centroid=uv.copy(), recent_area=recent, status=status)
+        if simple and seen.all():
+            memory = self._learn_epipolar_geometry(memory, uv[:m], uv[m:])
+        return features, visibility, memory
+
+    def _pair(
+        self, left: list[LedChoice], right: list[LedChoice], F: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(2M, 2) centroids, (2M,) status and (2M,) areas after the stereo rule (module
+        docstring)."""
+        m = self._num_points
+        uv = np.full((2 * m, 2), np.nan)
+        status = np.array([c.status for c in left + right])
+        areas = np.full(2 * m, np.nan)
+        for k in range(m):
+            options = [left[k].blobs, right[k].blobs]
+            chosen: list = [None, None]
+            for side in (0, 1):
+                if status[k + side * m] == BLOB_OK:
+                    chosen[side] = options[side][0]
+            if F is not None and options[0] and options[1]:
+                pairs = [(a, b) for a in options[0] for b in options[1]]
+                distance = symmetric_epipolar_distance(
+                    F,
+                    np.array([a.centroid for a, _ in pairs]),
+                    np.array([b.centroid for _, b in pairs]),
+                )
+                passing = np.flatnonzero(distance <= self._epipolar_tolerance)
+                if passing.size == 1:
+                    chosen = list(pairs[int(passing[0])])
+                    status[[k, k + m]] = BLOB_OK
+                elif passing.size == 0:
+                    chosen = [None, None]
+                    status[[k, k + m]] = BLOB_EPIPOLAR
+            for side in (0, 1):
+                blob = chosen[side]
+                if blob is not None and status[k + side * m] == BLOB_OK:
+                    uv[k + side * m] = blob.centroid
+                    areas[k + side * m] = blob.area
+        return uv, status, areas
+
+    def _learn_epipolar_geometry(
+        self, memory: ExtractorMemory, left: np.ndarray, right: np.ndarray
+    ) -> ExtractorMemory:
+        """Keep this frame's (M, 2) correspondences if it is new; refit F when due."""
+        view = np.concatenate([left, right])
+        if memory.last_view is not None and np.max(np.abs(view - memory.last_view)) < (
+            _MIN_NEW_VIEW_PX
+        ):
+            return memory
+        if memory.fundamental is not None:
+            distance = symmetric_epipolar_distance(memory.fundamental, left, right)
+            if np.any(distance > self._epipolar_tolerance):
+                return memory  # inconsistent with what is known: not learnt from
+        left_points = np.concatenate([memory.left_points, left])[-self._max_f_points :]
+        right_points = np.concatenate([memory.right_points, right])[-self._max_f_points :]
+        frames = memory.frames_since_fit + 1
+        F = memory.fundamental
+        due = F is None or frames >= _REFIT_FRAMES
+        if len(left_points) >= self._min_f_points and due:
+            frames = 0
+            try:
+                fitted = estimate_fundamental(left_points, right_points, method="lmeds")
+            except DrakeIbvsError:
+                fitted = None
+            if fitted is not None:
+                residual = symmetric_epipolar_distance(fitted, left_points, right_points)
+                if float(np.median(residual)) < _MAX_FIT_RESIDUAL_PX:
+                    F = fitted
+        return replace(
+            memory,
+            left_points=left_points,
+            right_points=right_points,
+            last_view=view,
+            fundamental=F,
+            frames_since_fit=frames,
+        )
+
+    def sample_now(self, context: Context) -> None:
+        """Take a sample in ``context`` now, as the periodic update does (for a system run
+        alone with fixed input images)."""
+        self._sample(context, context.get_mutable_state())
+
+    def _sample(self, context: Context, state: State) -> None:
         left = self._left_port.Eval(context)
         right = self._right_port.Eval(context)
-        features, visibility = self.extract(left.data, right.data)
-        discrete_state.set_value(self._features_index, features)
-        discrete_state.set_value(self._visibility_index, visibility)
+        features, visibility, memory = self.extract_with_memory(
+            left.data, right.data, self.memory(context)
+        )
+        state.get_mutable_discrete_state(self._features_index).SetFromVector(features)
+        state.get_mutable_discrete_state(self._visibility_index).SetFromVector(visibility)
+        state.get_mutable_abstract_state(self._memory_index).set_value(memory)
