@@ -33,6 +33,7 @@ from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.epipolar import symmetric_epipolar_distance
 from drake_ibvs.systems.stereo_feature_extractor import (
     BLOB_EPIPOLAR,
+    ExtractorMemory,
     StereoFeatureExtractor,
     camera_info_from_pinhole,
     make_rgbd_sensor,
@@ -332,3 +333,17 @@ def test_plain_rule_without_blob_rules():
         StereoFeatureExtractor(LED_COLORS, epipolar_tolerance_px=0.0)
     with pytest.raises(DrakeIbvsError, match="min_fundamental_points"):
         StereoFeatureExtractor(LED_COLORS, min_fundamental_points=5)
+
+
+def test_memory_packs_into_one_vector_and_back():
+    extractor, context = _learn(8)
+    memory = extractor.memory(context)
+    vector = memory.pack(150)
+    assert vector.shape == (ExtractorMemory.packed_size(5, 150),)
+    again = ExtractorMemory.unpack(vector, 5, 150)
+    for name in ("last_centroid", "recent_area", "left_points", "right_points", "status"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(memory, name))
+    np.testing.assert_array_equal(again.fundamental, memory.fundamental)
+    assert again.frames_since_fit == memory.frames_since_fit
+    empty = ExtractorMemory.unpack(ExtractorMemory.empty(5).pack(150), 5, 150)
+    assert empty.fundamental is None and empty.last_view is None and len(empty.left_points) == 0

@@ -8,8 +8,12 @@ Ports of :class:`StereoFeatureExtractor`
   (pixel-centre convention, sub-pixel), NaN where a colour was not found.
 - output ``visibility``: (2M,) 1.0 / 0.0, left points then right points.
 
-The images are evaluated only inside the periodic update (offset 0, so at t = 0,
-``period``, ...), so the renderer runs once per camera sample, not once per plant step.
+The images are evaluated only inside the periodic discrete update (offset 0, so at t = 0,
+``period``, ...), so the renderer runs once per camera sample, not once per plant step. The
+extractor's memory (below) is discrete state too, packed in one vector
+(:meth:`ExtractorMemory.pack`): with an unrestricted update the Simulator would apply it before
+the discrete updates of the same instant, which would then see this sample instead of the last
+one (the one-period latency the estimator's ``q_delay_periods=1`` expects).
 
 Honest visibility
 -----------------
@@ -34,6 +38,9 @@ general poses.
 
 ``blob_rules=None`` restores the plain rule: the largest blob of each hue, no checks.
 
+The extractor's verdict on each point of the last sample is in :meth:`memory` (``status``,
+the ``BLOB_*`` codes of :mod:`drake_ibvs.vision.blobs` and ``BLOB_EPIPOLAR``).
+
 Camera helpers
 --------------
 Drake's renderers (``RenderEngineVtk`` and ``RenderEngineGl`` alike, tested) render a point
@@ -51,7 +58,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
-from pydrake.common.value import AbstractValue, Value
+from pydrake.common.value import Value
 from pydrake.geometry import (
     ClippingRange,
     ColorRenderCamera,
@@ -61,7 +68,7 @@ from pydrake.geometry import (
     RenderCameraCore,
 )
 from pydrake.math import RigidTransform
-from pydrake.systems.framework import Context, State
+from pydrake.systems.framework import Context, DiscreteValues
 from pydrake.systems.sensors import CameraInfo, ImageRgba8U, RgbdSensor
 
 from drake_ibvs.errors import DrakeIbvsError
@@ -122,6 +129,54 @@ class ExtractorMemory:
     fundamental: np.ndarray | None
     frames_since_fit: int
     status: np.ndarray
+
+    @staticmethod
+    def packed_size(num_points: int, max_fundamental_points: int) -> int:
+        """The length of :meth:`pack`'s vector."""
+        return 12 * num_points + 11 + 4 * max_fundamental_points
+
+    def pack(self, max_fundamental_points: int) -> np.ndarray:
+        """This memory as one vector: last_centroid (4M), recent_area (2M), status (2M),
+        last_view (4M, NaN: none), F (9, NaN: none), frames_since_fit, K, then K left and K
+        right points (zero-padded to ``max_fundamental_points``)."""
+        m2 = self.recent_area.size
+        k = len(self.left_points)
+        points = np.zeros((2, max_fundamental_points, 2))
+        points[0, :k] = self.left_points
+        points[1, :k] = self.right_points
+        return np.concatenate(
+            [
+                self.last_centroid.ravel(),
+                self.recent_area,
+                self.status.astype(float),
+                np.full(2 * m2, np.nan) if self.last_view is None else self.last_view.ravel(),
+                np.full(9, np.nan) if self.fundamental is None else self.fundamental.ravel(),
+                [self.frames_since_fit, k],
+                points.ravel(),
+            ]
+        )
+
+    @classmethod
+    def unpack(
+        cls, vector: np.ndarray, num_points: int, max_fundamental_points: int
+    ) -> ExtractorMemory:
+        """The inverse of :meth:`pack`."""
+        m2 = 2 * num_points
+        vector = np.asarray(vector)
+        ends = np.cumsum([2 * m2, m2, m2, 2 * m2, 9, 2])
+        last, area, status, view, F, counts = np.split(vector[: ends[-1]], ends[:-1])
+        k = int(counts[1])
+        points = vector[ends[-1] :].reshape(2, max_fundamental_points, 2)
+        return cls(
+            last.reshape(m2, 2).copy(),
+            area.copy(),
+            points[0, :k].copy(),
+            points[1, :k].copy(),
+            None if np.isnan(view[0]) else view.reshape(m2, 2).copy(),
+            None if np.isnan(F[0]) else F.reshape(3, 3).copy(),
+            int(counts[0]),
+            status.astype(int),
+        )
 
     @classmethod
     def empty(cls, num_points: int) -> ExtractorMemory:
@@ -265,8 +320,10 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
         self._right_port = self.DeclareAbstractInputPort("right_image", Value[ImageRgba8U]())
         self._features_index = self.DeclareDiscreteState(np.full(4 * m, np.nan))
         self._visibility_index = self.DeclareDiscreteState(np.zeros(2 * m))
-        self._memory_index = self.DeclareAbstractState(AbstractValue.Make(ExtractorMemory.empty(m)))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._sample)
+        self._memory_index = self.DeclareDiscreteState(
+            ExtractorMemory.empty(m).pack(self._max_f_points)
+        )
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._sample)
         self.DeclareStateOutputPort("features", self._features_index)
         self.DeclareStateOutputPort("visibility", self._visibility_index)
 
@@ -278,7 +335,8 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
     def memory(self, context: Context) -> ExtractorMemory:
         """The extractor's memory in ``context`` (its ``status`` says why an LED is not
         seen)."""
-        return context.get_abstract_state(self._memory_index).get_value()
+        vector = context.get_discrete_state(self._memory_index).get_value()
+        return ExtractorMemory.unpack(vector, self._num_points, self._max_f_points)
 
     def extract(
         self, left: np.ndarray, right: np.ndarray, memory: ExtractorMemory | None = None
@@ -406,14 +464,17 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
     def sample_now(self, context: Context) -> None:
         """Take a sample in ``context`` now, as the periodic update does (for a system run
         alone with fixed input images)."""
-        self._sample(context, context.get_mutable_state())
+        context.SetDiscreteState(self.EvalUniquePeriodicDiscreteUpdate(context))
 
-    def _sample(self, context: Context, state: State) -> None:
+    def _sample(self, context: Context, discrete_state: DiscreteValues) -> None:
         left = self._left_port.Eval(context)
         right = self._right_port.Eval(context)
-        features, visibility, memory = self.extract_with_memory(
-            left.data, right.data, self.memory(context)
-        )
-        state.get_mutable_discrete_state(self._features_index).SetFromVector(features)
-        state.get_mutable_discrete_state(self._visibility_index).SetFromVector(visibility)
-        state.get_mutable_abstract_state(self._memory_index).set_value(memory)
+        if self._rules is None:
+            features, visibility = self.extract(left.data, right.data)
+        else:
+            features, visibility, memory = self.extract_with_memory(
+                left.data, right.data, self.memory(context)
+            )
+            discrete_state.set_value(self._memory_index, memory.pack(self._max_f_points))
+        discrete_state.set_value(self._features_index, features)
+        discrete_state.set_value(self._visibility_index, visibility)
