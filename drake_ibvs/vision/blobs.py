@@ -25,6 +25,8 @@ which blob is the LED or that none can be trusted (:class:`BlobRules`):
 
 from __future__ import annotations
 
+import math
+import statistics
 from dataclasses import dataclass
 
 import cv2
@@ -324,6 +326,10 @@ class LedChoice:
     blobs: tuple[Blob, ...] = ()
 
 
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
 def _whole(blob: Blob, rules: BlobRules, own_area: float, others_area: float) -> int:
     """``BLOB_OK`` or why ``blob`` is not a whole LED."""
     if blob.fill < rules.min_fill:
@@ -353,23 +359,20 @@ def select_led_blobs(
         M choices.
     """
     m = len(candidates)
-    own = np.full(m, np.nan) if recent_area is None else np.asarray(recent_area, dtype=float)
-    last = np.full((m, 2), np.nan) if last_centroid is None else np.asarray(last_centroid)
-    largest = np.array(
-        [c[0].area if c and c[0].fill >= rules.min_fill else np.nan for c in candidates]
-    )
+    own = [math.nan] * m if recent_area is None else [float(a) for a in recent_area]
+    last = [None] * m if last_centroid is None else list(np.asarray(last_centroid, dtype=float))
+    largest = [c[0].area if c and c[0].fill >= rules.min_fill else None for c in candidates]
     choices = []
     for k, blobs in enumerate(candidates):
         if not blobs:
             choices.append(LedChoice(BLOB_MISSING))
             continue
         big = blobs[0]
-        others = np.delete(largest, k)
-        others = others[np.isfinite(others)]
-        others_area = float(np.median(others)) if others.size >= 2 else np.nan
+        others = [a for i, a in enumerate(largest) if i != k and a is not None]
+        others_area = statistics.median(others) if len(others) >= 2 else math.nan
         split = any(
             b.area >= rules.split_fraction * big.area
-            and np.linalg.norm(b.centroid - big.centroid) < 2.0 * big.radius + b.radius
+            and _distance(b.centroid, big.centroid) < 2.0 * big.radius + b.radius
             for b in blobs[1:]
         )
         if split:
@@ -378,22 +381,22 @@ def select_led_blobs(
         considered = [b for b in blobs if b.area >= rules.distractor_fraction * big.area]
         verdicts = [_whole(b, rules, own[k], others_area) for b in considered]
         whole = [b for b, v in zip(considered, verdicts, strict=True) if v == BLOB_OK]
-        if np.all(np.isfinite(last[k])):
-            distance = np.array([np.linalg.norm(b.centroid - last[k]) for b in considered])
-            near = distance <= rules.max_jump_px
-            if near.any() and not any(
+        where = last[k]
+        if where is not None and math.isfinite(where[0]) and math.isfinite(where[1]):
+            distance = [_distance(b.centroid, where) for b in considered]
+            near = [d <= rules.max_jump_px for d in distance]
+            if any(near) and not any(
                 v == BLOB_OK and n for v, n in zip(verdicts, near, strict=True)
             ):
                 # The blob where the LED was is not whole (cut, shrunk): a whole blob
                 # elsewhere is not the LED.
-                nearest = int(np.argmin(distance))
-                choices.append(LedChoice(verdicts[nearest]))
+                choices.append(LedChoice(verdicts[int(np.argmin(distance))]))
                 continue
             if len(whole) > 1:
-                d_whole = np.sort([np.linalg.norm(b.centroid - last[k]) for b in whole])
-                if d_whole[0] <= rules.max_jump_px and d_whole[1] >= 2.0 * d_whole[0]:
-                    best = min(whole, key=lambda b: np.linalg.norm(b.centroid - last[k]))
-                    choices.append(LedChoice(BLOB_OK, (best,)))
+                ranked = sorted(whole, key=lambda b: _distance(b.centroid, where))
+                d0, d1 = (_distance(b.centroid, where) for b in ranked[:2])
+                if d0 <= rules.max_jump_px and d1 >= 2.0 * d0:
+                    choices.append(LedChoice(BLOB_OK, (ranked[0],)))
                     continue
         if not whole:
             choices.append(LedChoice(verdicts[0]))
