@@ -27,7 +27,8 @@ The kinds:
 Times refer to the camera sample: a fault on [start, start + duration) changes the frames
 sampled in that window. ``start`` (s) or ``start_fraction`` (of the planned trajectory, from its
 start to its end) gives the start; :meth:`FaultConfig.resolved` turns a fraction into seconds
-once the plan's timing is known; with neither, a fault starts at 40 % of the plan.
+once the plan's timing is known (or ``FaultInjector`` places it at run time from its
+``plan_timing`` input); with neither, a fault starts at 40 % of the plan.
 
 Feature layout (M LEDs): s = [u_L1, v_L1, ..., u_LM, v_LM, u_R1, v_R1, ...] (4M pixels) and
 visibility = [left 1..M, right 1..M] (2M); point p in 0..2M-1 has coordinates s[2p : 2p + 2].
@@ -187,23 +188,48 @@ class FaultPlan:
     points: np.ndarray
     offset: np.ndarray
 
-    def active(self, frame_time: float, period: float) -> bool:
+    def start_time(self, plan_timing: tuple[float, float] | None = None) -> float | None:
+        """The start (s): ``config.start``, or its fraction of the plan placed with
+        ``plan_timing`` = (plan start s, plan duration s); None while that is unknown (None or
+        NaN)."""
+        if self.config.start is not None:
+            return self.config.start
+        if plan_timing is None or not all(math.isfinite(x) for x in plan_timing):
+            return None
+        return self.config.resolved(*plan_timing).start
+
+    def active(
+        self, frame_time: float, period: float, plan_timing: tuple[float, float] | None = None
+    ) -> bool:
         """Whether the frame sampled at ``frame_time`` (s) falls in the fault's window
-        (``estimator_reset``: the one frame at or after its start)."""
-        start = self.config.start
+        (``estimator_reset``: the one frame at or after its start); a fault placed on the plan
+        is inactive while ``plan_timing`` is unknown."""
+        start = self.start_time(plan_timing)
+        if start is None:
+            return False
         tolerance = _TIME_TOLERANCE * period
         duration = period if self.config.kind == "estimator_reset" else self.config.duration
         return start - tolerance <= frame_time < start + duration - tolerance
 
 
 def plan_faults(
-    faults: Sequence[FaultConfig], num_points: int, seed: int = 0
+    faults: Sequence[FaultConfig],
+    num_points: int,
+    seed: int = 0,
+    allow_plan_fractions: bool = False,
 ) -> tuple[FaultPlan, ...]:
     """Validate ``faults`` for M = ``num_points`` LEDs and draw their random choices.
 
+    Args:
+        faults: the faults.
+        num_points: M.
+        seed: seeds the random choices.
+        allow_plan_fractions: accept faults placed on the plan (``start`` None), to be placed
+            at run time (:meth:`FaultPlan.active` with the plan timing).
+
     Raises:
-        DrakeIbvsError: a bad fault, or one whose start is still a fraction of the plan
-            (call :meth:`FaultConfig.resolved` first).
+        DrakeIbvsError: a bad fault, or, without ``allow_plan_fractions``, one whose start is
+            still a fraction of the plan (call :meth:`FaultConfig.resolved` first).
     """
     if int(num_points) != num_points or num_points < 1:
         raise DrakeIbvsError(f"num_points must be a positive integer, got {num_points}.")
@@ -215,7 +241,7 @@ def plan_faults(
         if not isinstance(fault, FaultConfig):
             raise DrakeIbvsError(f"faults[{index}] must be a FaultConfig, got {type(fault)}.")
         fault.validate(m)
-        if fault.needs_plan_timing:
+        if fault.needs_plan_timing and not allow_plan_fractions:
             raise DrakeIbvsError(
                 f"faults[{index}] ({fault.kind}) starts at a fraction of the plan; resolve it to "
                 "seconds with FaultConfig.resolved(plan_start_s, plan_duration_s) first."
@@ -264,6 +290,7 @@ def apply_faults(
     held_features: np.ndarray,
     held_visibility: np.ndarray,
     seed: int = 0,
+    plan_timing: tuple[float, float] | None = None,
 ) -> FrameEffect:
     """The faults' effect on the frame sampled at ``frame_index * period``.
 
@@ -276,6 +303,7 @@ def apply_faults(
         held_features, held_visibility: the last fresh frame after the faults (returned for a
             dropped frame).
         seed: the seed of :func:`plan_faults`.
+        plan_timing: (plan start s, plan duration s) for faults placed on the plan, or None.
 
     Returns:
         The frame; with no fault active, the inputs themselves (as float arrays).
@@ -283,7 +311,7 @@ def apply_faults(
     s = np.asarray(features, dtype=float)
     visible = np.asarray(visibility, dtype=float)
     t = frame_index * period
-    active = [plan for plan in plans if plan.active(t, period)]
+    active = [plan for plan in plans if plan.active(t, period, plan_timing)]
     if not active:
         return FrameEffect(s, visible, True, False)
     s = s.copy()

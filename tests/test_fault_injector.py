@@ -37,13 +37,18 @@ class _FrameSource(LeafSystem):
         state.set_value(self._vis, np.ones(2 * M))
 
 
-def _run(faults: list[FaultConfig], frames: int = 20) -> dict[str, np.ndarray]:
+def _run(
+    faults: list[FaultConfig], frames: int = 20, plan_timing: list[float] | None = None
+) -> dict[str, np.ndarray]:
     """What a system updating at k T (k = 1..frames) reads from the injector."""
     builder = DiagramBuilder()
     source = builder.AddSystem(_FrameSource())
     injector = builder.AddSystem(FaultInjector(M, faults, PERIOD, seed=1))
     for name in ("features", "visibility"):
         builder.Connect(source.GetOutputPort(name), injector.GetInputPort(name))
+    if plan_timing is not None:
+        timing = builder.AddSystem(ConstantVectorSource(np.asarray(plan_timing, dtype=float)))
+        builder.Connect(timing.get_output_port(), injector.GetInputPort("plan_timing"))
     diagram = builder.Build()
     simulator = Simulator(diagram)
     context = injector.GetMyContextFromRoot(simulator.get_mutable_context())
@@ -85,11 +90,18 @@ def test_each_fault_hits_the_frames_of_its_window() -> None:
     assert np.all(jump[frame < 17][~stale[frame < 17]] == 0.0)
 
 
+def test_a_fault_placed_on_the_plan_starts_when_the_plan_timing_says() -> None:
+    fault = FaultConfig(kind="dropout", start_fraction=0.5, duration=0.3, leds=[0])
+    # A plan from 0.6 s lasting 1.0 s: the fault hits the frames sampled in [1.1, 1.4) s.
+    out = _run([fault], plan_timing=[0.6, 1.0])
+    np.testing.assert_array_equal(np.flatnonzero(out["visibility"][:, 0] == 0.0), [11, 12, 13])
+    for timing in (None, [np.nan, np.nan]):  # no plan (yet): the fault does not happen
+        assert np.all(_run([fault], plan_timing=timing)["visibility"] == 1.0)
+
+
 def test_bad_arguments_raise() -> None:
     with pytest.raises(DrakeIbvsError, match="period"):
         FaultInjector(M, [], period=0.0)
-    with pytest.raises(DrakeIbvsError, match="resolve"):
-        FaultInjector(M, [FaultConfig(start_fraction=0.4)])
     with pytest.raises(DrakeIbvsError, match="beyond"):
         FaultInjector(M, [FaultConfig(start=1.0, leds=[3])])
 

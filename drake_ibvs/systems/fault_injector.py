@@ -4,6 +4,9 @@ The faults are :class:`drake_ibvs.faults.FaultConfig` s; :func:`drake_ibvs.fault
 does the work (tested alone). Ports (M LEDs):
 
 * input ``features`` (4M), ``visibility`` (2M): the feature source's outputs;
+* input ``plan_timing`` (2, optional): [start, duration] of the planned trajectory (s), NaN
+  until it exists; places the faults given as ``start_fraction`` of the plan (they stay
+  inactive while it is unknown or unconnected);
 * output ``features`` (4M), ``visibility`` (2M): the same after the faults;
 * output ``fresh`` (1): 1.0 when the frame is new, 0.0 when it is a held copy (frame drop);
 * output ``estimator_reset`` (1): 1.0 on the frame at which the Jacobian estimate is thrown
@@ -37,7 +40,7 @@ class FaultInjector(NoWitnessLeafSystem):
 
     Args:
         num_points: M >= 1 LEDs.
-        faults: the faults, every ``start`` in seconds (``FaultConfig.resolved``).
+        faults: the faults; those without ``start`` are placed on the plan (``plan_timing``).
         period: the camera period (s).
         seed: seeds the faults' random choices and burst noise (non-negative integer).
     """
@@ -52,13 +55,15 @@ class FaultInjector(NoWitnessLeafSystem):
         super().__init__()
         if not (np.isfinite(period) and period > 0.0):
             raise DrakeIbvsError(f"The camera period must be > 0 (s), got {period}.")
-        self._plans = plan_faults(faults, num_points, seed)
+        self._plans = plan_faults(faults, num_points, seed, allow_plan_fractions=True)
+        self._uses_plan = any(plan.config.start is None for plan in self._plans)
         self._num_points = int(num_points)
         self._period = float(period)
         self._seed = int(seed)
         m = self._num_points
         self._features_in = self.DeclareVectorInputPort("features", 4 * m)
         self._visibility_in = self.DeclareVectorInputPort("visibility", 2 * m)
+        self._plan_timing_in = self.DeclareVectorInputPort("plan_timing", 2)
         # [frames counted so far], then the last fresh frame after the faults [s (4M), vis (2M)]
         self._counter_index = self.DeclareDiscreteState(1)
         self._held_index = self.DeclareDiscreteState(np.r_[np.full(4 * m, np.nan), np.zeros(2 * m)])
@@ -66,6 +71,7 @@ class FaultInjector(NoWitnessLeafSystem):
         prerequisites = {
             self.input_port_ticket(self._features_in.get_index()),
             self.input_port_ticket(self._visibility_in.get_index()),
+            self.input_port_ticket(self._plan_timing_in.get_index()),
             self.xd_ticket(),
         }
         for name, size, calc in (
@@ -95,8 +101,19 @@ class FaultInjector(NoWitnessLeafSystem):
         visible = self._visibility_in.Eval(context)
         if frame < 0 or not self._plans:
             return FrameEffect(s, visible, True, False)
+        timing = None
+        if self._uses_plan and self._plan_timing_in.HasValue(context):
+            timing = tuple(float(x) for x in self._plan_timing_in.Eval(context))
         return apply_faults(
-            self._plans, frame, self._period, s, visible, held[: 4 * m], held[4 * m :], self._seed
+            self._plans,
+            frame,
+            self._period,
+            s,
+            visible,
+            held[: 4 * m],
+            held[4 * m :],
+            self._seed,
+            timing,
         )
 
     def _calc_features(self, context: Context, output: BasicVector) -> None:
