@@ -503,3 +503,22 @@ def test_joint_limits_keep_q_inside_and_the_other_joints_take_over():
 def test_bad_fault_guard_parameters_raise(kwargs):
     with pytest.raises(DrakeIbvsError):
         IbvsController(M, **kwargs)
+
+
+def test_a_held_command_is_clipped_again_at_the_joint_limits():
+    J_true = true_jacobian(9)
+    inputs = servo_inputs(J_true, Q0, Q0 + 0.2)
+    limits = np.column_stack([Q0 - 3.0, Q0 + 3.0])
+    c = IbvsController(M, max_joint_velocity=None, joint_limits=limits, joint_limit_margin=0.0)
+    ctx = c.CreateDefaultContext()
+    (first,) = run_updates(c, ctx, [5.0], fresh=[1.0], joint_positions=Q0, **inputs)
+    command = first["joint_velocity_command"]
+    assert first["joint_limit"][0] == 0.0
+    assert command[0] > 0.01 / T  # holding it would cross the limit
+    # A stale frame: the joints have moved to 0.01 rad inside the limit of joint 0.
+    q = Q0.copy()
+    q[0] = limits[0, 1] - 0.01
+    (held,) = run_updates(c, ctx, [5.1], fresh=[0.0], joint_positions=q, **inputs)
+    expected = command.copy()
+    expected[0] = min(command[0], 0.01 / T)
+    np.testing.assert_allclose(held["joint_velocity_command"], expected)

@@ -400,6 +400,16 @@ class IbvsController(NoWitnessLeafSystem):
             and self._reset_port.Eval(context)[0] > 0.5
         )
 
+    def _joint_rate_bounds(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) joint velocities (N,) that keep q a margin inside the limits."""
+        if not self._q_port.HasValue(context):
+            raise DrakeIbvsError(
+                "IbvsController: joint_limits need the joint_positions input (the measured q); "
+                "connect it."
+            )
+        q = np.asarray(self._q_port.Eval(context), dtype=float)
+        return joint_rate_bounds(q, self._joint_limits, self._joint_limit_margin, self._period)
+
     def _guarded_command(
         self, context: Context, t: float, since: float | None, stale: bool
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -431,6 +441,8 @@ class IbvsController(NoWitnessLeafSystem):
                 status[_SINGULAR], status[_LIMITED] = previous[_SINGULAR], previous[_LIMITED]
                 status[_SIGMA] = previous[_SIGMA]
                 command = context.get_discrete_state(self._command_index).get_value().copy()
+                if self._joint_limits is not None:  # the joints moved on: clip it again
+                    command = np.clip(command, *self._joint_rate_bounds(context))
                 return command, status
             status[_WAITING] = WAITING_FOR_FRAMES
             return np.zeros(n), status
@@ -441,17 +453,7 @@ class IbvsController(NoWitnessLeafSystem):
             return np.zeros(n), status
         J = self._jacobian_port.Eval(context).reshape(self._num_features, n)
         rate = self._reference_rate_port.Eval(context) if self._feedforward else None
-        bounds = None
-        if self._joint_limits is not None:
-            if not self._q_port.HasValue(context):
-                raise DrakeIbvsError(
-                    "IbvsController: joint_limits need the joint_positions input (the measured "
-                    "q); connect it."
-                )
-            q = np.asarray(self._q_port.Eval(context), dtype=float)
-            bounds = joint_rate_bounds(
-                q, self._joint_limits, self._joint_limit_margin, self._period
-            )
+        bounds = None if self._joint_limits is None else self._joint_rate_bounds(context)
         command = ibvs_servo_command(
             J,
             s,
