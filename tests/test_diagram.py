@@ -318,7 +318,7 @@ def test_command_prints_the_summary_json(tmp_path, capsys):
     assert list(summary) == list(SUMMARY_KEYS)
     assert summary["sim_time_s"] == pytest.approx(0.5) and summary["converged"] is False
     assert json.loads(target.read_text()) == summary
-    assert "paper-case2" in err and "not converged" in err
+    assert "paper-case2" in err and "timeout: the servo had not started" in err
 
 
 def test_command_controller_options_decide_whether_direct_ibvs_leaves_the_image(capsys):
@@ -371,4 +371,4 @@ def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
 def test_command_says_when_the_run_reexplored(capsys):
     assert simulate_command.run(_parse(["random-110", "--jacobian", "broyden"])) == 0
     err = capsys.readouterr().err
-    assert "converged after 1 re-exploration(s)" in err
+    assert "converged in view" in err and "after 1 re-exploration(s)" in err

@@ -26,13 +26,15 @@ def _port_names(system, kind: str) -> list[str]:
 def test_ports_and_no_plant():
     goal = np.linspace(100.0, 200.0, 4 * M)
     servo = VisualServo(goal, camera_period=PERIOD, jacobian="broyden")
-    assert _port_names(servo, "input") == ["features", "joint_positions"]
+    inputs = ["features", "joint_positions", "fresh", "estimator_reset"]
+    assert _port_names(servo, "input") == inputs
     assert set(_port_names(servo, "output")) == {
-        "reference", "reference_rate", "jacobian", "joint_velocity_command"
+        "joint_velocity_command", "reference", "reference_rate", "jacobian", "plan_timing",
+        "waiting", "singular", "joint_limit",
     }  # fmt: skip
     assert not any(isinstance(s, MultibodyPlant) for s in servo.GetSystems())
     external = VisualServo(goal, camera_period=PERIOD, jacobian="true")
-    assert _port_names(external, "input") == ["features", "jacobian"]
+    assert _port_names(external, "input") == ["jacobian", *inputs]
     assert external.estimator is None
 
 

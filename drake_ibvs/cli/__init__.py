@@ -59,4 +59,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DrakeIbvsError as error:
         print(f"drake-ibvs {args.command}: error: {error}", file=sys.stderr)
         return 2
-

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from drake_ibvs.control.modes import JACOBIANS, REFERENCES
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.faults import FaultConfig
 from drake_ibvs.station.arms import ARMS
 from drake_ibvs.station.config import FEATURE_SOURCES, RENDERERS
 
@@ -115,6 +116,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--duration", type=float, default=None, metavar="S", help="simulated time limit (s)"
     )
+    faults = parser.add_argument_group(
+        "a dropout fault (shorthand for --scenario-text '{faults: [{kind: dropout, ...}]}')"
+    )
+    faults.add_argument(
+        "--drop-features",
+        type=int,
+        default=None,
+        metavar="N",
+        help="hide N LEDs (drawn from the seed) for a while",
+    )
+    faults.add_argument(
+        "--drop-start",
+        type=float,
+        default=None,
+        metavar="S",
+        help="when (s; default 40 %% of the way along the plan)",
+    )
+    faults.add_argument(
+        "--drop-duration", type=float, default=1.0, metavar="S", help="how long (s; default 1)"
+    )
+    faults.add_argument(
+        "--drop-camera",
+        choices=("left", "right", "both"),
+        default="both",
+        help="which camera loses them (default both)",
+    )
     parser.add_argument(
         "--meshcat",
         action="store_true",
@@ -148,6 +175,8 @@ def _run(args: argparse.Namespace) -> int:
 
     scenario = load_task(args.scenario, robot=args.robot)
     scenario = scenario.with_overrides(args.scenario_text).with_overrides(shorthand_overrides(args))
+    if args.drop_features is not None:  # added to the scenario's own faults
+        scenario = scenario.replace(faults=[*scenario.faults, _dropout(args)]).validate()
     meshcat = None
     if args.meshcat:
         from pydrake.geometry import Meshcat
@@ -170,19 +199,14 @@ def _run(args: argparse.Namespace) -> int:
         except OSError as error:
             raise DrakeIbvsError(f"cannot write --json {args.json}: {error}") from error
     d = summary.details
-    if summary.converged:
-        status = "converged"
-    elif d.get("stop_reason") == "fov_exit":
-        status = "FAILED, a feature left the image"
-    else:
-        status = "not converged"
-    if summary.fov_exit and d.get("stop_reason") != "fov_exit":
+    status = f"{summary.status}: {summary.reason}"
+    if summary.fov_exit and summary.status != "fov_exit":
         status += " (a feature left the image)"
     if d.get("reexplorations"):
-        status += f" after {d['reexplorations']} re-exploration(s)"
+        status += f", after {d['reexplorations']} re-exploration(s)"
     print(
         f"{d.get('scenario')} [{d.get('reference')}, {d.get('jacobian')} J, "
-        f"{d.get('features')}]: {status} at t = {summary.sim_time_s:.1f} s "
+        f"{d.get('features')}]: {status} "
         f"({summary.wall_time_s:.1f} s wall); image error {summary.final_image_error_px:.2f} px, "
         f"joint error {summary.final_joint_error_rad:.3f} rad, knot path deviation "
         f"{summary.max_path_deviation_mm:.1f} mm",
@@ -218,6 +242,17 @@ def shorthand_overrides(args: argparse.Namespace) -> dict:
     if args.max_joint_velocity is not None:
         controller["max_joint_velocity"] = _joint_velocity_limits(args.max_joint_velocity)
     return overrides
+
+
+def _dropout(args: argparse.Namespace) -> FaultConfig:
+    """The fault of ``--drop-features N`` and its options."""
+    return FaultConfig(
+        kind="dropout",
+        count=args.drop_features,
+        start=args.drop_start,
+        duration=args.drop_duration,
+        cameras=args.drop_camera,
+    )
 
 
 def _joint_velocity_limits(values: list[str]) -> list[float] | None:

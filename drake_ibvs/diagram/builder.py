@@ -31,6 +31,7 @@ from drake_ibvs.station import Station, make_station
 from drake_ibvs.station.arms import arm_named
 from drake_ibvs.station.feature_source import check_initial_view, goal_features
 from drake_ibvs.station.robot import LED_COLORS, FramePositions
+from drake_ibvs.systems.fault_injector import FaultInjector
 
 __all__ = ["DiagramHandles", "build_diagram"]
 
@@ -86,10 +87,11 @@ def build_diagram(
     goal = goal_features(arm, sc.goal_q, station.cameras, sc.features, sc.camera_period, sc.name)
     servo = builder.AddSystem(make_visual_servo(sc, goal))
     out = {name: station.GetOutputPort(name) for name in _station_outputs(station)}
+    if sc.faults:
+        out.update(_add_faults(builder, sc, station, servo, out))
     builder.Connect(out["features"], servo.GetInputPort("features"))
-    if servo.estimator is not None:
-        builder.Connect(out["joint_positions"], servo.GetInputPort("joint_positions"))
-    else:
+    builder.Connect(out["joint_positions"], servo.GetInputPort("joint_positions"))
+    if servo.estimator is None:
         builder.Connect(out["true_jacobian"], servo.GetInputPort("jacobian"))
     command = servo.GetOutputPort("joint_velocity_command")
     builder.Connect(command, station.GetInputPort("joint_velocity_command"))
@@ -113,6 +115,21 @@ def build_diagram(
     diagram = builder.Build()
     diagram.set_name(f"ibvs_{sc.name or 'scenario'}")
     return diagram, DiagramHandles(sc, station, servo, loggers, goal, meshcat)
+
+
+def _add_faults(builder, sc: Scenario, station: Station, servo: VisualServo, out: dict) -> dict:
+    """A ``FaultInjector`` between the station's features and the servo; returns the faulted
+    ``features`` and ``visibility`` ports."""
+    injector = builder.AddNamedSystem(
+        "faults",
+        FaultInjector(station.num_points, sc.faults, sc.camera_period, seed=sc.features.seed),
+    )
+    for name in ("features", "visibility"):
+        builder.Connect(out[name], injector.GetInputPort(name))
+    builder.Connect(servo.GetOutputPort("plan_timing"), injector.GetInputPort("plan_timing"))
+    for name in ("fresh", "estimator_reset"):
+        builder.Connect(injector.GetOutputPort(name), servo.GetInputPort(name))
+    return {name: injector.GetOutputPort(name) for name in ("features", "visibility")}
 
 
 def _station_outputs(station: Station) -> list[str]:

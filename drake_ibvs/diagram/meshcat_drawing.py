@@ -243,6 +243,4 @@ def draw_knot_paths(
         meshcat.SetObject(f"drake_ibvs/knot/{name}", Sphere(0.005), Rgba(0.1, 0.6, 0.1, 1.0))
         meshcat.SetTransform(f"drake_ibvs/knot/{name}", RigidTransform(point))
     if executed_W is not None and len(executed_W) >= 2:
-        draw_tube(
-            meshcat, "drake_ibvs/knot/executed", executed_W, Rgba(0.85, 0.1, 0.1, 1.0), 0.003
-        )
+        draw_tube(meshcat, "drake_ibvs/knot/executed", executed_W, Rgba(0.85, 0.1, 0.1, 1.0), 0.003)

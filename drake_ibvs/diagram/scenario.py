@@ -37,9 +37,11 @@ from drake_ibvs.diagram.servo_config import (
     PlannerConfig,
 )
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.faults import FaultConfig
 from drake_ibvs.station.arms import ARMS
 from drake_ibvs.station.cameras import PinholeCameraConfig
 from drake_ibvs.station.config import FeatureConfig, PlantConfig
+from drake_ibvs.station.robot import LED_NAMES
 
 __all__ = [
     "Scenario",
@@ -101,6 +103,9 @@ class Scenario:
         jacobian: "rls" (least squares with forgetting, the paper's choice), "broyden", or a
             ground-truth baseline: "true" (J at the current q), "true-desired" (J at goal_q,
             constant: conventional IBVS) or "true-mean" (their mean).
+        faults: sensor and estimator faults injected between the station and the servo
+            (``drake_ibvs.faults``: dropout, noise_burst, outlier, frame_drop,
+            estimator_reset); empty: none.
     """
 
     name: str = ""
@@ -118,6 +123,7 @@ class Scenario:
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    faults: list[FaultConfig] = field(default_factory=list)
 
     def validate(self) -> "Scenario":
         """Check every value; raise :class:`DrakeIbvsError` naming the bad key. Returns self."""
@@ -148,6 +154,11 @@ class Scenario:
                      self.simulation):  # fmt: skip
             part.validate(where)
         self.controller.validate(where, self.camera_period)
+        for i, fault in enumerate(self.faults):
+            try:
+                fault.validate(num_points=len(LED_NAMES))
+            except DrakeIbvsError as error:
+                raise DrakeIbvsError(f"{where}: faults[{i}]: {error}") from None
         ratio = self.camera_period / self.plant.time_step
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise DrakeIbvsError(

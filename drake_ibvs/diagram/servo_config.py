@@ -19,6 +19,8 @@ from drake_ibvs.control.modes import EXPLORATION_VIEW_USES, REFERENCES
 from drake_ibvs.control.timing import DEFAULT_MIN_DURATION, DEFAULT_PEAK_FEATURE_SPEED
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry import ESTIMATORS
+from drake_ibvs.systems.broyden_jacobian_estimator import DEFAULT_INNOVATION_FLOOR_PX
+from drake_ibvs.systems.ibvs_controller import DEFAULT_JOINT_LIMIT_MARGIN
 from drake_ibvs.systems.image_trajectory_planner import DEFAULT_MAX_EXTRA_POSES
 
 __all__ = ["ControllerConfig", "EstimatorConfig", "ExplorationConfig", "PlannerConfig"]
@@ -53,6 +55,14 @@ class ControllerConfig:
         max_joint_velocity: per-joint limits (rad/s, uniform scaling), one value for all
             joints, or null for none (PUMA-like: [1, 1, 1, 2, 2, 2]).
         damping: mu (px/rad) of the damped least-squares pseudo-inverse.
+        min_points_per_camera: stop the arm and wait while fewer LEDs are seen in either image
+            (0: never wait).
+        max_stale_periods: over at most this many stale frames (no new image) the last
+            command is held; then the arm stops and waits.
+        respect_joint_limits: keep q inside the arm's joint limits (less
+            ``joint_limit_margin``, rad) by saturating the command.
+        singular_threshold: report a singular Jacobian below this smallest singular value
+            (px/rad; 0: not checked).
     """
 
     gain: float = 3.75
@@ -61,6 +71,11 @@ class ControllerConfig:
     feedforward: bool = True
     max_joint_velocity: list[float] | None = None
     damping: float = DEFAULT_DAMPING
+    min_points_per_camera: int = 3
+    max_stale_periods: int = 3
+    respect_joint_limits: bool = False
+    joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN
+    singular_threshold: float = 0.0
 
     def validate(self, where: str, camera_period: float) -> None:
         gains = [("gain", self.gain)]
@@ -76,6 +91,11 @@ class ControllerConfig:
                 )
         _positive(where, "controller.gain_error_scale_px", self.gain_error_scale_px, " (px)")
         _non_negative(where, "controller.damping", self.damping, " (px/rad)")
+        _non_negative(where, "controller.joint_limit_margin", self.joint_limit_margin, " (rad)")
+        _non_negative(where, "controller.singular_threshold", self.singular_threshold, " (px/rad)")
+        for key in ("min_points_per_camera", "max_stale_periods"):
+            if getattr(self, key) < 0:
+                raise DrakeIbvsError(f"{where}: controller.{key} must be >= 0.")
         if self.max_joint_velocity is not None:
             limits = np.asarray(self.max_joint_velocity, dtype=float)
             if limits.size not in (1, 6) or not np.all(np.isfinite(limits) & (limits > 0)):
@@ -133,6 +153,9 @@ class EstimatorConfig:
         broyden_step: alpha in (0, 1] (broyden).
         initial_fit: fit the first J to the exploratory moves by least squares (both methods);
             false: the method's own update from J = 0 (the paper's).
+        innovation_gate: k of the outlier gate: skip the rows of a point whose innovation
+            |ds - J dq| exceeds k times the median over the points (0: no gate).
+        innovation_floor_px: innovations up to this always pass the gate (px).
     """
 
     forgetting: float = DEFAULT_FORGETTING
@@ -140,6 +163,8 @@ class EstimatorConfig:
     min_joint_step: float = DEFAULT_MIN_JOINT_STEP
     broyden_step: float = 1.0
     initial_fit: bool = False
+    innovation_gate: float = 0.0
+    innovation_floor_px: float = DEFAULT_INNOVATION_FLOOR_PX
 
     def validate(self, where: str) -> None:
         if not 0.0 < self.forgetting <= 1.0:
@@ -152,6 +177,8 @@ class EstimatorConfig:
             )
         _positive(where, "estimator.initial_covariance", self.initial_covariance)
         _non_negative(where, "estimator.min_joint_step", self.min_joint_step, " (rad)")
+        _non_negative(where, "estimator.innovation_gate", self.innovation_gate, " (0 = off)")
+        _non_negative(where, "estimator.innovation_floor_px", self.innovation_floor_px, " (px)")
 
 
 @dataclass

@@ -29,6 +29,7 @@ from drake_ibvs.diagram.meshcat_drawing import draw_knot_paths
 from drake_ibvs.diagram.monitor import Monitor
 from drake_ibvs.diagram.outputs import write_outputs
 from drake_ibvs.diagram.scenario import Scenario, load_scenario
+from drake_ibvs.diagram.status import ServoFlags, classify
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.station.robot import FramePositions
 
@@ -43,6 +44,8 @@ SUMMARY_KEYS = (
     "max_path_deviation_mm",
     "sim_time_s",
     "wall_time_s",
+    "status",
+    "reason",
 )
 
 
@@ -87,6 +90,8 @@ class SimulationSummary:
     max_path_deviation_mm: float
     sim_time_s: float
     wall_time_s: float
+    status: str = "timeout"
+    reason: str = ""
     details: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
     logs: SimulationLogs | None = dataclasses.field(default=None, repr=False, compare=False)
 
@@ -97,6 +102,8 @@ class SimulationSummary:
             value = getattr(self, key)
             if isinstance(value, bool | np.bool_):
                 out[key] = bool(value)
+            elif isinstance(value, str):
+                out[key] = value
             else:
                 value = float(value)
                 out[key] = value if np.isfinite(value) else None
@@ -178,13 +185,20 @@ def simulate(
     end = sc.simulation.duration
     steps = int(np.ceil(end / period - 1e-9))
     converged = stopped = False
+    flags, read_flags = ServoFlags(), _flag_reader(handles, context)
+    plan_error = None
     wall = time.perf_counter()
-    for k in range(1, steps + 1):
-        simulator.AdvanceTo(min(k * period, end))
-        if monitor.check(context.get_time()):
-            converged = not (monitor.fov_exit and sc.features.respect_image_bounds)
-            stopped = True
-            break
+    try:
+        for k in range(1, steps + 1):
+            simulator.AdvanceTo(min(k * period, end))
+            stop = monitor.check(context.get_time())
+            flags.record(context.get_time(), *read_flags())
+            if stop:
+                converged = not (monitor.fov_exit and sc.features.respect_image_bounds)
+                stopped = True
+                break
+    except DrakeIbvsError as error:  # a planner failure ends the run with its status
+        plan_error = str(error)
     wall = time.perf_counter() - wall
 
     plant_context = handles.plant.GetMyContextFromRoot(context)
@@ -213,6 +227,17 @@ def simulate(
         wall_time_s=float(wall),
         logs=logs,
     )
+    result = classify(
+        converged=converged,
+        fov_exit=monitor.fov_exit,
+        fov_exit_time=monitor.fov_exit_time,
+        respect_image_bounds=sc.features.respect_image_bounds,
+        sim_time=summary.sim_time_s,
+        servo_start=logs.servo_start,
+        flags=flags,
+        plan_error=plan_error,
+    )
+    summary.status, summary.reason = result.status, result.reason
     summary.details = _details(handles, context, monitor, stopped, converged)
     if meshcat is not None:
         if handles.visualizer is not None:
@@ -223,6 +248,23 @@ def simulate(
     if output is not None:
         write_outputs(output, summary, handles, meshcat)
     return summary
+
+
+def _flag_reader(handles: DiagramHandles, context):
+    """A function of no argument: the servo's (waiting, joint_limit, singular) flags and the
+    measured RMS image error now, for :class:`ServoFlags`."""
+    servo_context = handles.servo.GetMyContextFromRoot(context)
+    ports = [handles.servo.GetOutputPort(name) for name in ("waiting", "joint_limit", "singular")]
+    features = handles.features.GetOutputPort("features")
+    features_context = handles.features.GetMyContextFromRoot(context)
+
+    def read() -> tuple[float, float, float, float]:
+        s = features.Eval(features_context)
+        error = metrics.image_error_rms(s, handles.goal_features)
+        waiting, limit, singular = (port.Eval(servo_context)[0] for port in ports)
+        return waiting, limit, singular, error
+
+    return read
 
 
 def _output_folder(path: Path) -> Path:

@@ -8,11 +8,13 @@ re-exploration), as one reusable ``Diagram`` that sees pixels and joint readings
     features, s*, ds*/dt, J --> IbvsController (exploration first) --> joint_velocity_command
     IbvsController --reexploring--> planner (holds s*), estimator (refits J)
 
-Inputs: ``features`` (4M) px and ``joint_positions`` (6) rad, or, when J comes from outside
-(the labelled ground-truth baselines), ``features`` and ``jacobian`` (4M * 6). Outputs:
-``joint_velocity_command`` (6) rad/s, ``reference`` and ``reference_rate`` (4M), ``jacobian``
-(4M * 6). It never sees a plant: wire it to a simulated station (:mod:`drake_ibvs.station`)
-or to real cameras and an arm's velocity interface.
+Inputs: ``features`` (4M) px (NaN where a point is not seen), ``joint_positions`` (6) rad,
+optionally ``fresh`` (1: 0 while a camera delivers no new frame) and ``estimator_reset`` (1),
+and, when J comes from outside (the labelled ground-truth baselines), ``jacobian`` (4M * 6).
+Outputs: ``joint_velocity_command`` (6) rad/s; ``reference``, ``reference_rate`` (4M),
+``jacobian`` (4M * 6), ``plan_timing`` (2) and the controller's ``waiting``, ``singular`` and
+``joint_limit`` flags, for logging and the run's status. It never sees a plant: wire it to a
+simulated station (:mod:`drake_ibvs.station`) or to real cameras and an arm's velocity interface.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from drake_ibvs.diagram.servo_config import (
     PlannerConfig,
 )
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.arms import arm_named
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
 from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner
@@ -48,6 +51,8 @@ class VisualServo(Diagram):
         planner, estimator, controller, exploration: the settings (``servo_config``).
         calibration: (2, N, 2) px, further correspondences for F, or None.
         num_joints: N.
+        joint_limits: (N, 2) rad, the arm's joint limits (its interface data, not ground
+            truth), kept when ``controller.respect_joint_limits``.
 
     Attributes (for tests and analysis): ``planner``, ``estimator`` (or None), ``controller``.
     """
@@ -64,6 +69,7 @@ class VisualServo(Diagram):
         exploration: ExplorationConfig | None = None,
         calibration: np.ndarray | None = None,
         num_joints: int = 6,
+        joint_limits: np.ndarray | None = None,
     ) -> None:
         super().__init__()
         if jacobian not in JACOBIANS:
@@ -98,7 +104,6 @@ class VisualServo(Diagram):
                 reference=planner.reference,
             ),
         )
-        features = builder.ExportInput(self.planner.GetInputPort("features"), "features")
         self.estimator = None
         if jacobian in ESTIMATOR_METHODS:
             self.estimator = builder.AddNamedSystem(
@@ -115,10 +120,10 @@ class VisualServo(Diagram):
                     initial_fit_steps=schedule.num_moves if estimator.initial_fit else 0,
                     q_delay_periods=1,  # the feature sources output the previous sample
                     refit_steps=schedule.num_moves,
+                    innovation_gate=estimator.innovation_gate,
+                    innovation_floor_px=estimator.innovation_floor_px,
                 ),
             )
-            builder.ConnectInput(features, self.estimator.GetInputPort("features"))
-            builder.ExportInput(self.estimator.GetInputPort("q"), "joint_positions")
             jacobian_port = self.estimator.GetOutputPort("jacobian")
         else:  # J from outside: passed through, so that the ``jacobian`` output always exists
             external = builder.AddNamedSystem("jacobian_input", PassThrough(4 * m * n))
@@ -144,23 +149,57 @@ class VisualServo(Diagram):
                 gain_at_goal=controller.gain_at_goal,
                 gain_error_scale_px=controller.gain_error_scale_px,
                 reexploration=reexploration,
+                min_points_per_camera=controller.min_points_per_camera,
+                max_stale_periods=controller.max_stale_periods,
+                joint_limits=joint_limits if controller.respect_joint_limits else None,
+                joint_limit_margin=controller.joint_limit_margin,
+                singular_threshold=controller.singular_threshold,
             ),
         )
         builder.Connect(jacobian_port, self.controller.GetInputPort("jacobian"))
-        builder.ExportOutput(jacobian_port, "jacobian")
+        # s*(t) stands still while the controller re-explores or waits for the features.
+        builder.Connect(
+            self.controller.GetOutputPort("hold_reference"), self.planner.GetInputPort("hold")
+        )
         if reexploration is not None:
-            reexploring = self.controller.GetOutputPort("reexploring")
-            builder.Connect(reexploring, self.planner.GetInputPort("hold"))
-            builder.Connect(reexploring, self.estimator.GetInputPort("reexploring"))
-        builder.ConnectInput(features, self.controller.GetInputPort("features"))
+            builder.Connect(
+                self.controller.GetOutputPort("reexploring"),
+                self.estimator.GetInputPort("reexploring"),
+            )
         for name in ("reference", "reference_rate"):
             builder.Connect(self.planner.GetOutputPort(name), self.controller.GetInputPort(name))
-            builder.ExportOutput(self.planner.GetOutputPort(name), name)
-        builder.ExportOutput(
-            self.controller.GetOutputPort("joint_velocity_command"), "joint_velocity_command"
-        )
+        self._export_inputs(builder)
+        outputs = {
+            "joint_velocity_command": self.controller.GetOutputPort("joint_velocity_command"),
+            "reference": self.planner.GetOutputPort("reference"),
+            "reference_rate": self.planner.GetOutputPort("reference_rate"),
+            "jacobian": jacobian_port,
+            "plan_timing": self.planner.GetOutputPort("plan_timing"),
+        }
+        for name in ("waiting", "singular", "joint_limit"):
+            outputs[name] = self.controller.GetOutputPort(name)
+        for name, port in outputs.items():
+            builder.ExportOutput(port, name)
         builder.BuildInto(self)
         self.set_name("visual_servo")
+
+    def _export_inputs(self, builder: DiagramBuilder) -> None:
+        """One diagram input per name, fanned out to every subsystem that reads it. ``fresh``
+        and ``estimator_reset`` are optional (unconnected: every frame new, no reset): a
+        camera driver or a fault injector gives them."""
+        systems = [self.planner, self.controller] + ([self.estimator] if self.estimator else [])
+        names = {"q": "joint_positions", "reset": "estimator_reset"}
+        sinks: dict[str, list] = {}
+        for system in systems:
+            for i in range(system.num_input_ports()):
+                port = system.get_input_port(i)
+                name = names.get(port.get_name(), port.get_name())
+                if name in ("features", "joint_positions", "fresh", "estimator_reset"):
+                    sinks.setdefault(name, []).append(port)
+        for name in ("features", "joint_positions", "fresh", "estimator_reset"):
+            exported = builder.ExportInput(sinks[name][0], name)
+            for port in sinks[name][1:]:
+                builder.ConnectInput(exported, port)
 
 
 def make_visual_servo(scenario, goal_features: np.ndarray) -> VisualServo:
@@ -173,4 +212,5 @@ def make_visual_servo(scenario, goal_features: np.ndarray) -> VisualServo:
         estimator=scenario.estimator,
         controller=scenario.controller,
         exploration=scenario.exploration,
+        joint_limits=np.asarray(arm_named(scenario.robot).joint_limits, dtype=float),
     )

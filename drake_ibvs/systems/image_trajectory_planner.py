@@ -12,6 +12,8 @@ Ports (M feature points):
   (the controller's ``reexploring``);
 * output ``reference`` (4M): s*(t) (pixels); NaN until the plan exists ("not ready");
 * output ``reference_rate`` (4M): ds*/dt (pixels/s); NaN until the plan exists.
+* output ``plan_timing`` (2): [t0, duration] of the planned trajectory (s), NaN before the
+  plan; places faults given as a fraction of the plan (``drake_ibvs.faults``).
 
 The outputs depend on time and state only (no direct feed-through).
 
@@ -257,6 +259,12 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
             self._calc_reference_rate,
             prerequisites_of_calc=prerequisites,
         )
+        self.DeclareVectorOutputPort(
+            "plan_timing",
+            2,
+            self._calc_plan_timing,
+            prerequisites_of_calc={self.abstract_state_ticket(self._memory_index)},
+        )
 
     # ---- configuration
 
@@ -454,6 +462,17 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
             output.SetFromVector(self._goal)
         else:
             output.SetFromVector(np.full(self._num_features, np.nan))
+
+    def _calc_plan_timing(self, context: Context, output: BasicVector) -> None:
+        """[t0, duration] (s) of the planned trajectory, NaN before the plan (``direct``: the
+        servo start and 0)."""
+        memory = self.get_memory(context)
+        start = np.nan if memory.plan_time is None else memory.plan_time
+        if memory.trajectory is not None:
+            duration = memory.trajectory.duration
+        else:
+            duration = 0.0 if memory.plan_time is not None else np.nan
+        output.SetFromVector([start, duration])
 
     def _calc_reference_rate(self, context: Context, output: BasicVector) -> None:
         memory = self.get_memory(context)

@@ -1,0 +1,117 @@
+"""How a run ended: one status from a fixed list, and a reason a person can read.
+
+The monitor decides ``converged`` and ``fov_exit``; a run that reaches its time limit is
+classed by what the servo reported over its last periods (:class:`ServoFlags`), in this
+order: the arm stopped for lost features, held at a joint limit, at a singular Jacobian, an
+image error that grew, else a plain timeout. A planner failure ends the run at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal, get_args
+
+import numpy as np
+
+from drake_ibvs.systems.ibvs_controller import WAITING_FOR_FRAMES, WAITING_FOR_POINTS
+
+__all__ = ["STATUSES", "RunStatus", "ServoFlags", "Status", "classify"]
+
+Status = Literal[
+    "converged",
+    "fov_exit",
+    "lost_features",
+    "joint_limit",
+    "singular",
+    "diverged",
+    "timeout",
+    "plan_failed",
+]
+STATUSES: tuple[str, ...] = get_args(Status)
+
+
+@dataclasses.dataclass(frozen=True)
+class RunStatus:
+    status: str
+    reason: str
+
+
+@dataclasses.dataclass
+class ServoFlags:
+    """What the servo reported, one sample a camera period (the controller's outputs)."""
+
+    times: list[float] = dataclasses.field(default_factory=list)
+    waiting: list[int] = dataclasses.field(default_factory=list)
+    joint_limit: list[bool] = dataclasses.field(default_factory=list)
+    singular: list[bool] = dataclasses.field(default_factory=list)
+    image_error_px: list[float] = dataclasses.field(default_factory=list)
+
+    def record(
+        self, t: float, waiting: float, limit: float, singular: float, error_px: float
+    ) -> None:
+        self.times.append(t)
+        self.waiting.append(int(round(waiting)))
+        self.joint_limit.append(limit > 0.5)
+        self.singular.append(singular > 0.5)
+        self.image_error_px.append(error_px)
+
+    def since(self, values: list, value) -> float | None:
+        """When the last unbroken run of ``value`` up to the end began (s), or None."""
+        if not values or values[-1] != value:
+            return None
+        k = len(values) - 1
+        while k > 0 and values[k - 1] == value:
+            k -= 1
+        return self.times[k]
+
+
+def classify(
+    *,
+    converged: bool,
+    fov_exit: bool,
+    fov_exit_time: float | None,
+    respect_image_bounds: bool,
+    sim_time: float,
+    servo_start: float | None,
+    flags: ServoFlags,
+    plan_error: str | None = None,
+) -> RunStatus:
+    """The status and reason of a finished run (module docstring)."""
+    if plan_error is not None:
+        return RunStatus("plan_failed", f"the planner failed at t = {sim_time:.1f} s: {plan_error}")
+    if converged:
+        return RunStatus("converged", f"converged in view at t = {sim_time:.1f} s")
+    if fov_exit and respect_image_bounds:
+        return RunStatus("fov_exit", f"a feature left the image at t = {fov_exit_time:.1f} s")
+    if servo_start is None:
+        return RunStatus("timeout", f"the servo had not started by t = {sim_time:.1f} s")
+    for code, what in ((WAITING_FOR_POINTS, "fewer than the minimum of LEDs seen in an image"),
+                       (WAITING_FOR_FRAMES, "no new camera frame")):  # fmt: skip
+        since = flags.since(flags.waiting, code)
+        if since is not None:
+            return RunStatus(
+                "lost_features", f"the arm stopped and waited from t = {since:.1f} s on: {what}"
+            )
+    since = flags.since(flags.joint_limit, True)
+    if since is not None:
+        return RunStatus("joint_limit", f"held at a joint limit from t = {since:.1f} s to the end")
+    since = flags.since(flags.singular, True)
+    if since is not None:
+        return RunStatus(
+            "singular",
+            f"the Jacobian has been near singular since t = {since:.1f} s (the damped law "
+            "kept the command bounded)",
+        )
+    errors = np.asarray(flags.image_error_px, dtype=float)
+    times = np.asarray(flags.times, dtype=float)
+    servo = errors[times >= servo_start]
+    if servo.size and (not np.isfinite(servo[-1]) or servo[-1] > 2.0 * max(servo[0], 1.0)):
+        return RunStatus(
+            "diverged",
+            f"the image error grew from {servo[0]:.1f} px at the servo start to "
+            f"{servo[-1]:.1f} px at t = {sim_time:.1f} s",
+        )
+    last = servo[-1] if servo.size else np.nan
+    return RunStatus(
+        "timeout", f"not settled at the time limit, t = {sim_time:.1f} s ({last:.1f} px RMS)"
+    )
