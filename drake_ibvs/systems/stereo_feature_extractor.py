@@ -30,11 +30,13 @@ both images (one of the two is something else, e.g. a reflection where the LED i
 The fundamental matrix is estimated on line, from the LEDs alone (no calibration, no ground
 truth): every frame in which each LED is a single whole blob in both images, and which differs
 from the last frame kept by more than 2 px, adds its M correspondences (the last
-``max_fundamental_points`` are kept); F is fitted (``estimate_fundamental``, LMedS then Sampson
-refinement) once ``min_fundamental_points`` are known and again every 10 frames added, and used
-only if the median epipolar distance of its own correspondences is below 1 px. The exploratory
-moves of the first 1.2 s give it 13 distinct frames (65 correspondences) of a rigid LED set in
-general poses.
+``max_fundamental_points`` are kept); F is fitted (``estimate_fundamental``, normalised 8-point
+then Sampson refinement; the correspondences are vetted already) once ``min_fundamental_points``
+are known and again every 10 frames added, and used only if the median epipolar distance of its
+own correspondences is below 1 px. A frame that fails the epipolar check of the F known is not
+learnt from. Once ``max_fundamental_points`` are kept and fitted, learning stops: the rig is
+fixed. The exploratory moves of the first 1.2 s give it 13 distinct frames (65
+correspondences) of a rigid LED set in general poses.
 
 ``blob_rules=None`` restores the plain rule: the largest blob of each hue, no checks.
 
@@ -428,6 +430,9 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
         self, memory: ExtractorMemory, left: np.ndarray, right: np.ndarray
     ) -> ExtractorMemory:
         """Keep this frame's (M, 2) correspondences if it is new; refit F when due."""
+        if memory.fundamental is not None and len(memory.left_points) >= self._max_f_points:
+            if memory.frames_since_fit == 0:
+                return memory  # fitted to a full set: the rig is fixed, nothing more to learn
         view = np.concatenate([left, right])
         if memory.last_view is not None and np.max(np.abs(view - memory.last_view)) < (
             _MIN_NEW_VIEW_PX
@@ -441,11 +446,11 @@ class StereoFeatureExtractor(NoWitnessLeafSystem):
         right_points = np.concatenate([memory.right_points, right])[-self._max_f_points :]
         frames = memory.frames_since_fit + 1
         F = memory.fundamental
-        due = F is None or frames >= _REFIT_FRAMES
+        due = F is None or frames >= _REFIT_FRAMES or len(left_points) >= self._max_f_points
         if len(left_points) >= self._min_f_points and due:
             frames = 0
             try:
-                fitted = estimate_fundamental(left_points, right_points, method="lmeds")
+                fitted = estimate_fundamental(left_points, right_points, method="8point")
             except DrakeIbvsError:
                 fitted = None
             if fitted is not None:
