@@ -46,6 +46,7 @@ def test_lost_frames_hold_then_stop():
     [
         {"kind": "outlier", "start": START, "duration": 0.5, "leds": [2], "offset_px": 40.0},
         {"kind": "noise_burst", "start": START, "duration": 0.5, "amplitude_px": 10.0},
+        {"kind": "estimator_reset", "start": 5.0},
     ],
     ids=lambda fault: fault["kind"],
 )

@@ -161,7 +161,7 @@ class VisualServo(Diagram):
         builder.Connect(
             self.controller.GetOutputPort("hold_reference"), self.planner.GetInputPort("hold")
         )
-        if reexploration is not None:
+        if self.estimator is not None:  # the estimator refits J to every exploration run
             builder.Connect(
                 self.controller.GetOutputPort("reexploring"),
                 self.estimator.GetInputPort("reexploring"),

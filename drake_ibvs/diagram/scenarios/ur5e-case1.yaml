@@ -92,6 +92,10 @@ estimator:
   # singular values are inflated by the noise (3-4 times the true ones). Without noise, or
   # with rendered features, the fit did better (benchmarks/README.md, "tasks.py").
   initial_fit: false
+  # Skip the rows of a point whose innovation |ds - J dq| is over 4 times the median over the
+  # points (and over 10 px): one reflection or jump does not bend J. Fault-free paper runs
+  # are unchanged by it (benchmarks/README.md, "faults.py").
+  innovation_gate: 4.0
 planner:
   reference: planned
   views: 6
