@@ -37,6 +37,7 @@ from drake_ibvs.testing.synthetic_tasks import (  # noqa: E402
     MeasuredImages,
     PlanningTask,
     random_task,
+    turntable_task,
 )
 
 DEFAULT_METHODS = ("linear", "reprojection", "full", "bundle")
@@ -112,9 +113,18 @@ def _noise_value(label: str) -> tuple[float, bool]:
     return float(label), True
 
 
-def make_task(seed: int, index: int, num_extra: int) -> PlanningTask:
-    """The paper-like task ``index`` of the run with ``seed`` (with ``num_extra`` extra poses)."""
-    return random_task(np.random.default_rng([seed, index]), num_extra_poses=num_extra, **TASK_ARGS)
+#: Task families (``--family``): the paper-like tasks, and an object on a turntable seen by
+#: two frames of one camera turning about the same axis (a critical motion,
+#: :func:`~drake_ibvs.testing.synthetic_tasks.turntable_task`).
+FAMILIES = ("paper", "turntable")
+
+
+def make_task(seed: int, index: int, num_extra: int, family: str = "paper") -> PlanningTask:
+    """Task ``index`` of the run with ``seed`` (with ``num_extra`` extra poses)."""
+    rng = np.random.default_rng([seed, index])
+    if family == "turntable":
+        return turntable_task(rng, num_extra_poses=num_extra)
+    return random_task(rng, num_extra_poses=num_extra, **TASK_ARGS)
 
 
 def measure_task(task: PlanningTask, seed: int, index: int, label: str) -> MeasuredImages:
@@ -162,6 +172,9 @@ def measure_plan(
         eig_dev=dev,
         det_negative=det_neg,
         warnings=len(result.warnings),
+        uncertain=any("uncertain" in w for w in result.warnings),
+        angle_sd_deg=float(np.rad2deg(getattr(result, "rotation_angle_sd", np.nan))),
+        view_sd_max_px=_largest(getattr(result, "view_sd_px", ())),
     )
     if not np.isfinite(err) or err > fail_px:
         rec.update(failed=True, reason=f"error {err:.3g} px > {fail_px} px")
@@ -170,11 +183,17 @@ def measure_plan(
     return rec
 
 
+def _largest(values: Any) -> float:
+    """The largest of `values`, NaN when there are none or they are NaN."""
+    values = np.asarray(values, dtype=float)
+    return float(values.max()) if values.size else float("nan")
+
+
 def run_task(job: dict[str, Any]) -> list[dict[str, Any]]:
     """All (noise, extra poses, method) runs of one task; a list of flat records."""
     plan = _load_planner(job["planner"])
     views = job["views"]
-    task = make_task(job["seed"], job["index"], max(job["extra_poses"]))
+    task = make_task(job["seed"], job["index"], max(job["extra_poses"]), job["family"])
     truth_by_k = {k: task.with_extra_poses(k) for k in job["extra_poses"]}
     records = []
     for label in job["noise"]:
@@ -241,9 +260,41 @@ def summarise(records: list[dict[str, Any]], args: argparse.Namespace) -> list[d
                         "eig_dev": stats([r["eig_dev"] for r in ok]),
                         "det_negative": sum(r["det_negative"] for r in ok),
                         "latency_ms": stats([r["latency_ms"] for r in group]),
+                        **uncertainty_summary(ok, args.fail_px),
                     }
                 )
     return rows
+
+
+#: z of the two-sided 90 % interval of a normal distribution.
+Z90 = 1.6448536269514722
+
+
+def uncertainty_summary(ok: list[dict[str, Any]], fail_px: float) -> dict[str, Any]:
+    """Calibration of the plans' standard deviations over the returned plans `ok`.
+
+    ``angle_coverage_90``: the share of plans with an angle sd whose 90 % interval
+    theta +- 1.645 sd contains the true angle; ``angle_z_median``: the median of
+    |error| / sd (0.674 if calibrated); the uncertainty warning's ``warned`` count, its
+    hit rate (``warned_of_failed``: of the plans more than `fail_px` off) and its false
+    alarms (``warned_of_good``); ``view_sd_max_px`` stats.
+    """
+    with_sd = [r for r in ok if np.isfinite(r.get("angle_sd_deg", np.nan))]
+    z = np.array([r["angle_error_deg"] / max(r["angle_sd_deg"], 1e-300) for r in with_sd])
+    bad = [r for r in ok if not r["error_px"] <= fail_px]
+    good = [r for r in ok if r["error_px"] <= fail_px]
+
+    def share(group: list[dict[str, Any]]) -> float | None:
+        return sum(r.get("uncertain", False) for r in group) / len(group) if group else None
+
+    return {
+        "angle_coverage_90": float(np.mean(z <= Z90)) if len(z) else None,
+        "angle_z_median": float(np.median(z)) if len(z) else None,
+        "warned": sum(r.get("uncertain", False) for r in ok),
+        "warned_of_failed": share(bad),
+        "warned_of_good": share(good),
+        "view_sd_max_px": stats([r.get("view_sd_max_px", np.nan) for r in ok]),
+    }
 
 
 def _row(rows: list[dict[str, Any]], noise: str, k: int, method: str) -> dict[str, Any] | None:
@@ -411,6 +462,8 @@ def format_table(rows: list[dict[str, Any]], targets: list[dict[str, Any]]) -> s
         "dtheta p95",
         "eig med",
         "lat med ms",
+        "cover90",
+        "warn bad/good",
     )
     lines = []
     for r in rows:
@@ -428,6 +481,8 @@ def format_table(rows: list[dict[str, Any]], targets: list[dict[str, Any]]) -> s
                 format_number(r["angle_error_deg"]["p95"]),
                 format_number(r["eig_dev"]["median"]),
                 format_number(r["latency_ms"]["median"]),
+                format_number(r["angle_coverage_90"]),
+                "/".join(format_number(r[k], 2) for k in ("warned_of_failed", "warned_of_good")),
             )
         )
     widths = [
@@ -488,6 +543,9 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "0 = rounding only (default: exact 0 1 2 3)",
     )
     p.add_argument("--extra-poses", nargs="+", type=int, default=[0, 6])
+    p.add_argument(
+        "--family", choices=FAMILIES, default="paper", help="task family (paper; turntable)"
+    )
     p.add_argument("--views", type=int, default=6, help="n, the number of view steps")
     p.add_argument(
         "--fail-px",
@@ -531,6 +589,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "methods": args.methods,
             "views": args.views,
             "fail_px": args.fail_px,
+            "family": args.family,
         }
         for i in range(args.tasks)
     ]
@@ -551,6 +610,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "extra_poses": args.extra_poses,
             "views": args.views,
             "fail_px": args.fail_px,
+            "family": args.family,
             "planner": args.planner,
             "jobs": args.jobs,
             "task": {k: list(v) if isinstance(v, tuple) else v for k, v in TASK_ARGS.items()},

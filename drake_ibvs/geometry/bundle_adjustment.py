@@ -484,6 +484,30 @@ def _model(problem: _Problem, parameters: np.ndarray) -> EuclideanModel:
     return EuclideanModel(K, v, rotations, translations, points, rms)
 
 
+def model_parameters(model: EuclideanModel) -> np.ndarray:
+    """The `(N,)` parameter vector of `model` (the layout of :class:`_Problem`)."""
+    rotation_vectors = np.array([cv2.Rodrigues(R)[0].ravel() for R in model.rotations[1:]])
+    motions = np.column_stack([rotation_vectors, model.translations[1:]])
+    K = model.K
+    return np.concatenate(
+        [K[tuple(np.array(_K_ENTRIES).T)], model.v, motions.ravel(), model.points.ravel()]
+    )
+
+
+def refit_without_priors(
+    model: EuclideanModel,
+    images: np.ndarray,
+    cameras: tuple[np.ndarray, np.ndarray],
+    iterations: int,
+) -> tuple[EuclideanModel, np.ndarray]:
+    """`model` adjusted further on the pixels alone: the model and its `(N,)` parameters."""
+    problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
+    x, _ = batched_levenberg_marquardt(
+        problem.evaluate_batch, model_parameters(model)[None], iterations, tolerance=1e-12
+    )
+    return _model(problem, x[0]), x[0]
+
+
 def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarray) -> float:
     """How far both cameras of `model` are from square pixels (zero skew, unit aspect).
 

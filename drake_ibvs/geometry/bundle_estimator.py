@@ -5,12 +5,21 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
-from drake_ibvs.geometry.bundle_adjustment import ImageFramePrior, most_plausible, screen_candidates
+from drake_ibvs.geometry.bundle_adjustment import (
+    EuclideanModel,
+    ImageFramePrior,
+    is_admissible,
+    model_parameters,
+    most_plausible,
+    refit_without_priors,
+    screen_candidates,
+)
 from drake_ibvs.geometry.estimate import MotionEstimate, estimate_linear, fixed_plane_of_motions
 from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.plane_search import candidate_planes
 from drake_ibvs.geometry.reconstruction import Reconstruction
 from drake_ibvs.geometry.screw import analyse_screw
+from drake_ibvs.geometry.uncertainty import BundleCovariance
 
 #: The search for the plane at infinity (:func:`plane_search.candidate_planes
 #: <drake_ibvs.geometry.plane_search.candidate_planes>`): a few planes polished by their
@@ -63,6 +72,13 @@ INTRINSICS_PRIOR = {"two_poses": 40.0, "extra_poses": 0.0}
 FRAME_PRIOR: dict[str, tuple[float, float] | None] = {"two_poses": (5.0, 1.0), "extra_poses": None}
 
 
+#: The angle is fixed by the pixels alone when the priors shrink its standard deviation by
+#: less than this factor (then the pixel-only fit is planned from, :func:`_unbiased`).
+PRIOR_INFORMATION_RATIO = 1.1
+#: Levenberg-Marquardt steps of the pixel-only refit.
+FREE_ITERATIONS = 200
+
+
 def _image_frame_prior(recon: Reconstruction, weights: tuple[float, float]) -> ImageFramePrior:
     """The :class:`~drake_ibvs.geometry.bundle_adjustment.ImageFramePrior` of the pixels seen.
 
@@ -113,6 +129,42 @@ def _candidate_planes(recon: Reconstruction) -> list[np.ndarray]:
     return planes
 
 
+def _unbiased(
+    model: EuclideanModel,
+    recon: Reconstruction,
+    canonical: tuple[np.ndarray, np.ndarray],
+    scene_points: np.ndarray,
+    prior_weight: float,
+    frame_prior: ImageFramePrior | None,
+) -> tuple[EuclideanModel, BundleCovariance]:
+    """The fit to plan from, and its covariance: `model`, or where the priors only bias it,
+    the same fit on the pixels alone.
+
+    The priors are there to fix what the pixels leave free. Where the pixels fix the angle
+    by themselves, the priors cannot make its standard deviation much smaller
+    (:data:`PRIOR_INFORMATION_RATIO`) and can only pull the fit off the maximum-likelihood
+    one; on a critical motion (every motion and the rig's relative pose turns about parallel
+    axes, as on a turntable) the metric upgrade is ambiguous, and the pull is a bias of the
+    angle of up to a few standard deviations. The pixel-only fit is then kept, when it still
+    leaves every point on one side of its plane at infinity.
+    """
+    covariance = BundleCovariance(
+        recon.images, canonical[1], model_parameters(model), prior_weight, frame_prior,
+        scene_points, recon.scene_correspondences,
+    )  # fmt: skip
+    if prior_weight == 0 and frame_prior is None:
+        return model, covariance
+    free, parameters = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
+    free_covariance = BundleCovariance(
+        recon.images, canonical[1], parameters, 0.0, None, scene_points,
+        recon.scene_correspondences,
+    )  # fmt: skip
+    determined = free_covariance.angle_sd <= PRIOR_INFORMATION_RATIO * covariance.angle_sd
+    if determined and is_admissible(free, canonical, scene_points):
+        return free, free_covariance
+    return model, covariance
+
+
 def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     """Bundle adjustment over displacement conjugates H = A^-1 D A, jointly with the points.
 
@@ -140,6 +192,9 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     case = "two_poses" if len(poses) == 2 else "extra_poses"
     keep, iterations = POLISH[case]
     scene_points = recon.scene_points @ G
+    prior_weight = INTRINSICS_PRIOR[case] * recon.epipolar_rms_px
+    frame_weights = FRAME_PRIOR[case]
+    frame_prior = None if frame_weights is None else _image_frame_prior(recon, frame_weights)
     finals = screen_candidates(
         poses,
         recon.images,
@@ -150,8 +205,8 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         iterations,
         PRUNE_RATIO,
         scene_points,
-        INTRINSICS_PRIOR[case] * recon.epipolar_rms_px,
-        None if FRAME_PRIOR[case] is None else _image_frame_prior(recon, FRAME_PRIOR[case]),
+        prior_weight,
+        frame_prior,
     )
     if not finals:
         raise DrakeIbvsError(
@@ -169,6 +224,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
             "the views well, so the plan may be far off; check the correspondences or give "
             "extra_poses",
         )
+    model, covariance = _unbiased(model, recon, canonical, scene_points, prior_weight, frame_prior)
     return MotionEstimate(
         H=G @ model.motion(1) @ G.T,
         points=model.projective_points(0) @ G.T,
@@ -176,4 +232,5 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         cameras=recon.cameras,
         plane_at_infinity=G @ model.plane_at_infinity,
         warnings=warnings,
+        uncertainty=covariance.plan_uncertainty,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,6 +12,9 @@ from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.reconstruction import Reconstruction
 from drake_ibvs.geometry.screw import analyse_screw, normalize_motion
+
+if TYPE_CHECKING:
+    from drake_ibvs.geometry.uncertainty import PlanUncertainty
 
 
 @dataclass(frozen=True)
@@ -25,6 +29,9 @@ class MotionEstimate:
         plane_at_infinity: `(4,)` when the estimator determines it, else None (it is then
             read from H's eigenvectors).
         warnings: what the caller should know about this estimate.
+        uncertainty: for estimators that know their covariance, a function of the views'
+            `(K,)` fractions and the knot index that returns their
+            :class:`~drake_ibvs.geometry.uncertainty.PlanUncertainty`; else None.
     """
 
     H: np.ndarray
@@ -33,6 +40,7 @@ class MotionEstimate:
     cameras: tuple[np.ndarray, np.ndarray]
     plane_at_infinity: np.ndarray | None = None
     warnings: tuple[str, ...] = ()
+    uncertainty: Callable[[np.ndarray, int], PlanUncertainty] | None = None
 
 
 Estimator = Callable[[Reconstruction], MotionEstimate]

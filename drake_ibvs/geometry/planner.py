@@ -13,6 +13,7 @@ from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_lin
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
 from drake_ibvs.geometry.reconstruction import reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
+from drake_ibvs.geometry.uncertainty import uncertainty_warning
 from drake_ibvs.geometry.validation import (
     as_stereo_points,
     check_gripper_points,
@@ -53,6 +54,10 @@ class PlanResult:
         epipolar_rms_px: RMS symmetric epipolar distance of F's correspondences, pixels.
         kind: "general", "pure_rotation" or "pure_translation".
         warnings: e.g. the pure-rotation fall-back to the screw path.
+        rotation_angle_sd: standard deviation of rotation_angle (rad) from the covariance
+            of the fit (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
+        view_sd_px: `(views + 1,)` per view, the largest standard deviation (px) of a point's
+            position in either image; NaN if the method has none.
     """
 
     views: np.ndarray
@@ -67,6 +72,8 @@ class PlanResult:
     kind: str
     knot_index: int
     warnings: tuple[str, ...] = ()
+    rotation_angle_sd: float = float("nan")
+    view_sd_px: np.ndarray = field(default_factory=lambda: np.empty(0))
     _screw: ScrewAnalysis | None = field(default=None, repr=False, compare=False)
     _estimate: MotionEstimate | None = field(default=None, repr=False, compare=False)
 
@@ -174,4 +181,18 @@ def plan_trajectory(
     synthesized = result.synthesize(np.arange(views + 1) / views)
     object.__setattr__(result, "views", synthesized)
     object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
+    _attach_uncertainty(result, estimate, np.arange(views + 1) / views)
     return result
+
+
+def _attach_uncertainty(result: PlanResult, estimate: MotionEstimate, fractions) -> None:
+    """Fill `result`'s standard deviations, and warn when they are large."""
+    if estimate.uncertainty is None:
+        object.__setattr__(result, "view_sd_px", np.full(len(fractions), np.nan))
+        return
+    spread = estimate.uncertainty(fractions, result.knot_index)
+    object.__setattr__(result, "rotation_angle_sd", spread.angle_sd)
+    object.__setattr__(result, "view_sd_px", spread.view_sd_px)
+    warning = uncertainty_warning(spread)
+    if warning:
+        object.__setattr__(result, "warnings", result.warnings + (warning,))

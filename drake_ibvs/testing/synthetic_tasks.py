@@ -754,3 +754,123 @@ def random_task(
         calibration=rig.project(calib),
         extra_poses=np.moveaxis(rig.project(extra), 0, 1) if num_extra_poses else task.extra_poses,
     )
+
+
+def turntable_rig(
+    rng: np.random.Generator,
+    turn_deg: tuple[float, float] = (10.0, 25.0),
+    distance: float = 1.0,
+    elevation_deg: tuple[float, float] = (10.0, 40.0),
+    work_radius: float = 0.35,
+    width: int = 300,
+    height: int = 300,
+    margin: float = 10.0,
+    focal_jitter: float = 0.05,
+    principal_jitter: float = 5.0,
+) -> StereoRig:
+    """Two views of one camera that differ by a turn about the vertical axis through the work
+    centre: the rig of two successive frames of a turntable sequence.
+
+    The camera sits ``distance`` m from the work centre, ``elevation_deg`` above the horizontal
+    plane (world "up" is -y), aimed at the centre; the right camera is the left one turned
+    by ``turn_deg`` (uniform, either sense) about the axis (0, 1, 0) through the centre, so
+    the rig's relative pose is a rotation about that axis. Both have the same intrinsics
+    (one camera): fx = f0 (1 +/- focal_jitter), square pixels, no skew, principal point
+    centre +/- principal_jitter px, f0 as in :func:`random_rig`.
+    """
+    f0 = 0.95 * (min(width, height) / 2 - margin) / np.tan(np.arcsin(work_radius / distance))
+    fx = f0 * (1 + rng.uniform(-focal_jitter, focal_jitter))
+    k = np.array(
+        [
+            [fx, 0.0, width / 2 + rng.uniform(-1, 1) * principal_jitter],
+            [0.0, fx, height / 2 + rng.uniform(-1, 1) * principal_jitter],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    axis = np.array([0.0, 1.0, 0.0])
+    elevation = np.deg2rad(rng.uniform(*elevation_deg))
+    azimuth = rng.uniform(0, 2 * np.pi)
+    horizontal = np.cos(elevation) * np.array([np.sin(azimuth), 0.0, np.cos(azimuth)])
+    direction = horizontal + np.array([0.0, -np.sin(elevation), 0.0])
+    centre_left = distance * direction
+    rot_left = look_at(centre_left, np.zeros(3))
+    turn = rotation_matrix(axis, np.deg2rad(rng.uniform(*turn_deg)) * rng.choice([-1.0, 1.0]))
+    centre_right = turn @ centre_left
+    rot_right = rot_left @ turn.T
+    cams = [
+        k @ np.hstack([rot, (-rot @ c)[:, None]])
+        for rot, c in ((rot_left, centre_left), (rot_right, centre_right))
+    ]
+    return StereoRig(cams[0], cams[1], width, height, np.zeros(3), work_radius)
+
+
+def turntable_task(
+    rng: np.random.Generator,
+    num_points: int | tuple[int, int] = (10, 40),
+    object_size: float = 0.2,
+    rotation_deg: tuple[float, float] = (20.0, 40.0),
+    num_calibration: int = 60,
+    num_extra_poses: int = 0,
+    extra_pose_rotation_deg: tuple[float, float] = (5.0, 60.0),
+    knot_index: int = 0,
+    views: int = 6,
+    margin: float = 10.0,
+    max_tries: int = 2000,
+) -> PlanningTask:
+    """An object on a turntable seen by :func:`turntable_rig`: a critical motion.
+
+    Every motion (the goal and each extra pose) is a turn about the rig's own axis, the
+    vertical line through the work centre, so all of them and the rig's relative pose are
+    rotations about one axis: the metric upgrade is ambiguous from them (Sturm 1997;
+    Hartley & Zisserman §19.8). The object's ``num_points`` points (a count, or a uniform
+    (low, high) range) lie in a cube of side ``object_size`` (m) whose centre is within
+    5 cm of the axis; the goal is the initial pose turned by ``rotation_deg`` (uniform,
+    either sense), each extra pose by ``extra_pose_rotation_deg``. Calibration: static
+    points uniform in the work volume. The task's kind is "turntable" and its motion a pure
+    rotation (the ground truth of :meth:`PlanningTask.true_points` follows the arcs, "screw",
+    without extra poses).
+    """
+    if isinstance(num_points, tuple):
+        num_points = int(rng.integers(num_points[0], num_points[1] + 1))
+    if num_points < 5 or not 0 <= knot_index < num_points:
+        raise DrakeIbvsError("need num_points >= 5 and 0 <= knot_index < num_points")
+    if not 0 < rotation_deg[0] <= rotation_deg[1] <= 180:
+        raise DrakeIbvsError("rotation_deg must be (low, high) with 0 < low <= high <= 180")
+    axis = np.array([0.0, 1.0, 0.0])
+    for _ in range(max_tries):
+        rig = turntable_rig(rng, margin=margin)
+        offset = rng.uniform(-0.05, 0.05, 3)
+        offset[1] = rng.uniform(-0.1, 0.1)
+        points = rng.uniform(-object_size / 2, object_size / 2, (num_points, 3)) + offset
+        angle = np.deg2rad(rng.uniform(*rotation_deg))
+        rotation = rotation_matrix(axis, angle * rng.choice([-1.0, 1.0]))
+        # a turn by -angle about +y is a turn by +angle about -y: keep the angle positive
+        signed_axis = axis if np.allclose(rotation, rotation_matrix(axis, angle)) else -axis
+        goal = points @ rotation.T
+        extra = np.array(
+            [
+                points
+                @ rotation_matrix(
+                    axis, np.deg2rad(rng.uniform(*extra_pose_rotation_deg)) * rng.choice([-1, 1])
+                ).T
+                for _ in range(num_extra_poses)
+            ]
+        ).reshape(num_extra_poses, num_points, 3)
+        task = PlanningTask(
+            rig, points, goal, signed_axis, float(angle), np.zeros(3), extra, np.zeros((0, 3)),
+            knot_index, "turntable", rig.project(points), rig.project(goal),
+            np.zeros((2, 0, 2)), np.moveaxis(rig.project(extra), 0, 1),
+        )  # fmt: skip
+        if not (
+            rig.visible(task.true_points(views, "screw"), margin)
+            and rig.visible(task.true_points(views, "knot"), margin)
+            and (not num_extra_poses or rig.visible(extra, margin))
+        ):
+            continue
+        calibration = np.zeros((0, 3))
+        while len(calibration) < num_calibration:
+            candidates = _sample_in_ball(rng, rig.work_radius, 2 * num_calibration)
+            calibration = np.vstack([calibration, candidates[rig.visible_mask(candidates, margin)]])
+        calibration = calibration[:num_calibration]
+        return replace(task, calibration_points=calibration, calibration=rig.project(calibration))
+    raise DrakeIbvsError(f"no turntable task keeps the object in view after {max_tries} tries")

@@ -1,0 +1,221 @@
+"""How far to trust a bundle plan: the covariance of its least-squares problem.
+
+The bundle adjustment (:mod:`~drake_ibvs.geometry.bundle_adjustment`) holds the right camera
+P' = [B | e'] of F fixed. Its covariance alone leaves F's own uncertainty out, so the
+covariance here is that of the joint problem: the bundle's parameters, the twelve entries
+of P' and the calibration points (each in the three directions tangent to its projective
+point), with every pixel the plan was made from as a residual. The normal matrix
+J^T J, scaled by the residual variance, is inverted by its pseudo-inverse (the joint
+problem has five gauge freedoms of the canonical frame; the angle and the views do not
+depend on them), and the covariance is propagated to the rotation angle |r_1| and to the
+synthesised views by a linearisation (central differences of the view synthesis in the
+model's Euclidean frame, every parameter at once).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_ibvs.geometry.bundle_adjustment import ImageFramePrior, _Problem
+
+#: Relative step of the central differences (of each parameter's scale).
+DIFFERENCE_STEP = 1e-6
+#: Singular values of the scaled normal matrix below this fraction of the largest count as
+#: gauge freedoms.
+GAUGE_TOLERANCE = 1e-10
+
+
+@dataclass(frozen=True)
+class PlanUncertainty:
+    """Standard deviations of a plan, from the covariance of its least-squares fit.
+
+    Attributes:
+        angle_sd: standard deviation of the rotation angle theta (rad).
+        view_sd_px: `(K,)` per view, the largest over the points and both images of a
+            point's positional standard deviation sqrt(var u + var v) (px).
+        noise_px: the pixel noise standard deviation the residuals imply.
+    """
+
+    angle_sd: float
+    view_sd_px: np.ndarray
+    noise_px: float
+
+
+def _rodrigues_batch(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices `(..., 3, 3)` of rotation vectors `(..., 3)`."""
+    angle = np.linalg.norm(r, axis=-1)[..., None, None]
+    safe = np.where(angle > 1e-12, angle, 1.0)
+    k = r / safe[..., 0]
+    cross = np.zeros(r.shape[:-1] + (3, 3))
+    cross[..., 0, 1], cross[..., 0, 2] = -k[..., 2], k[..., 1]
+    cross[..., 1, 0], cross[..., 1, 2] = k[..., 2], -k[..., 0]
+    cross[..., 2, 0], cross[..., 2, 1] = -k[..., 1], k[..., 0]
+    eye = np.broadcast_to(np.eye(3), cross.shape)
+    return eye + np.sin(angle) * cross + (1 - np.cos(angle)) * (cross @ cross)
+
+
+def _views(
+    problem: _Problem,
+    x: np.ndarray,
+    cameras: np.ndarray,
+    fractions: np.ndarray,
+    knot_index: int,
+) -> np.ndarray:
+    """Synthesised views `(C, K, 2, M, 2)` of `(C, N)` parameters and `(C, 3, 4)` right cameras.
+
+    In the model's Euclidean frame: the points rotate by s theta about the knot point and
+    the knot point moves s of the way along its straight line (eq. 8), then they are seen
+    through Q = [K | 0] and Q' = P' A^-1.
+    """
+    C, M = len(x), problem.num_points
+    K = np.zeros((C, 3, 3))
+    K[:, 2, 2] = 1.0
+    K[:, problem._k_rows, problem._k_cols] = x[:, :5]
+    v = x[:, 5:8]
+    r1, t1 = x[:, 8:11], x[:, 11:14]
+    points = x[:, 8 + 6 * (problem.num_poses - 1) :].reshape(C, M, 3)
+    knot = points[:, knot_index]  # (C, 3)
+    goal_knot = (_rodrigues_batch(r1) @ knot[..., None])[..., 0] + t1
+    rotations = _rodrigues_batch(fractions[None, :, None] * r1[:, None])  # (C, S, 3, 3)
+    relative = points - knot[:, None]
+    Z = relative[:, None] @ np.swapaxes(rotations, -1, -2)  # (C, S, M, 3)
+    Z += (knot[:, None] + fractions[None, :, None] * (goal_knot - knot)[:, None])[:, :, None]
+    Y = np.concatenate([Z @ np.swapaxes(K, -1, -2)[:, None], (Z @ v[:, None, :, None]) + 1], -1)
+    left = Y[..., :3]
+    right = Y @ np.swapaxes(cameras, -1, -2)[:, None]
+    pixels = np.stack([left[..., :2] / left[..., 2:], right[..., :2] / right[..., 2:]], axis=2)
+    return pixels  # (C, S, 2, M, 2)
+
+
+def _right_camera_jacobian(problem: _Problem, x: np.ndarray, camera: np.ndarray) -> np.ndarray:
+    """d(bundle residuals)/d(entries of P') `(R, 12)` by central differences."""
+    steps = DIFFERENCE_STEP * max(np.abs(camera).max(), 1.0)
+    columns = []
+    for index in range(12):
+        shifted = []
+        for sign in (1.0, -1.0):
+            moved = camera.copy().ravel()
+            moved[index] += sign * steps
+            moved = moved.reshape(3, 4)
+            other = _Problem(
+                moved[:, :3], moved[:, 3], problem.images, problem.prior_weight,
+                problem.frame_prior,
+            )  # fmt: skip
+            shifted.append(other.evaluate(x, False))
+        columns.append((shifted[0] - shifted[1]) / (2 * steps))
+    return np.column_stack(columns)
+
+
+def _scene_blocks(
+    camera: np.ndarray, points: np.ndarray, images: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Residuals `(N, 4)`, Jacobians in each point's tangent `(N, 4, 3)` and in P' `(N, 4, 12)`.
+
+    `points` `(N, 4)` canonical, `images` `(2, N, 2)`; rows (u, v) left then right.
+    """
+    points = points / np.linalg.norm(points, axis=1, keepdims=True)
+    _, _, vt = np.linalg.svd(points[:, None, :])
+    tangent = np.swapaxes(vt[:, 1:], 1, 2)  # (N, 4, 3), orthogonal to the point
+    cameras = np.stack([np.hstack([np.eye(3), np.zeros((3, 1))]), camera])  # (2, 3, 4)
+    w = points @ np.swapaxes(cameras, 1, 2)  # (2, N, 3)
+    uv = w[..., :2] / w[..., 2:]
+    residuals = np.concatenate([uv[0] - images[0], uv[1] - images[1]], axis=1)
+    d_uv = np.zeros((2, len(points), 2, 3))  # d(uv)/dw
+    d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
+    d_uv[..., 2] = -uv / w[..., 2:]
+    d_point = d_uv @ cameras[:, None] @ tangent[None]  # (2, N, 2, 3)
+    d_camera = np.zeros((len(points), 2, 3, 4))  # right image only: du/dP'_ab = d_uv[a] X_b
+    d_camera = d_uv[1][..., :, None] * points[:, None, None, :]  # (N, 2, 3, 4)
+    jac_camera = np.zeros((len(points), 4, 12))
+    jac_camera[:, 2:] = d_camera.reshape(len(points), 2, 12)
+    return residuals, np.concatenate([d_point[0], d_point[1]], axis=1), jac_camera
+
+
+class BundleCovariance:
+    """The covariance of a bundle fit `(N,)` in the canonical frame of F, and what it implies.
+
+    `images` `(J, 2, M, 2)` the gripper's pixels, `camera` `(3, 4)` P' = [B | e'], the
+    priors as in the fit (:class:`~drake_ibvs.geometry.bundle_adjustment._Problem`),
+    `scene_points` `(S, 4)` the calibration points (canonical frame) seen at `scene_images`
+    `(2, S, 2)`.
+    """
+
+    def __init__(
+        self,
+        images: np.ndarray,
+        camera: np.ndarray,
+        parameters: np.ndarray,
+        prior_weight: float,
+        frame_prior: ImageFramePrior | None,
+        scene_points: np.ndarray,
+        scene_images: np.ndarray,
+    ):
+        problem = _Problem(camera[:, :3], camera[:, 3], images, prior_weight, frame_prior)
+        residuals, jacobian = problem.evaluate(parameters, True)
+        jacobian = np.hstack([jacobian, _right_camera_jacobian(problem, parameters, camera)])
+        normal = jacobian.T @ jacobian
+        square_sum = float(np.sum(residuals[: images.size] ** 2))
+        observations, unknowns = images.size, problem.num_params + 7  # F: 7 degrees of freedom
+        if len(scene_points):
+            scene_res, d_point, d_camera = _scene_blocks(camera, scene_points, scene_images)
+            square_sum += float(np.sum(scene_res**2))
+            observations += scene_res.size
+            unknowns += 3 * len(scene_points)
+            # eliminate the scene points (Schur complement of their 3x3 blocks)
+            point_normal = np.swapaxes(d_point, 1, 2) @ d_point  # (S, 3, 3)
+            cross = np.swapaxes(d_point, 1, 2) @ d_camera  # (S, 3, 12)
+            reduced = np.einsum("sra,srb->ab", d_camera, d_camera) - np.einsum(
+                "sia,sib->ab", cross, np.linalg.solve(point_normal, cross)
+            )
+            normal[-12:, -12:] += reduced
+        self.noise_px = float(np.sqrt(square_sum / max(observations - unknowns, 1)))
+        scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
+        values, vectors = np.linalg.eigh(normal / np.outer(scale, scale))
+        keep = values > GAUGE_TOLERANCE * values[-1]
+        #: covariance = root @ root.T, `(P, R)` over (parameters, entries of P')
+        self.root = self.noise_px * vectors[:, keep] / np.sqrt(values[keep]) / scale[:, None]
+        self.problem, self.parameters, self.camera = problem, parameters, camera
+
+    @property
+    def angle_sd(self) -> float:
+        """Standard deviation of the rotation angle |r_1| (rad)."""
+        r1 = self.parameters[8:11]
+        gradient = np.zeros(len(self.root))
+        gradient[8:11] = r1 / max(np.linalg.norm(r1), 1e-300)
+        return float(np.linalg.norm(gradient @ self.root))
+
+    def plan_uncertainty(self, fractions: np.ndarray, knot_index: int) -> PlanUncertainty:
+        """The :class:`PlanUncertainty` of the views at `fractions` `(K,)` of the way."""
+        centre = np.r_[self.parameters, self.camera.ravel()]
+        steps = DIFFERENCE_STEP * np.maximum(np.abs(centre), 1e-3 * np.abs(centre).max())
+        shifts = np.diag(steps)
+        batch = np.vstack([centre + shifts, centre - shifts])
+        views = _views(
+            self.problem, batch[:, :-12], batch[:, -12:].reshape(-1, 3, 4), fractions, knot_index
+        )
+        count = len(centre)
+        jacobian = (views[:count] - views[count:]) / (2 * steps[:, None, None, None, None])
+        spread = np.tensordot(self.root, jacobian, axes=([0], [0]))  # (R, K, 2, M, 2)
+        variance = np.sum(spread**2, axis=(0, -1))  # (K, 2, M)
+        return PlanUncertainty(self.angle_sd, np.sqrt(variance).max(axis=(1, 2)), self.noise_px)
+
+
+#: A plan warns when a view's standard deviation exceeds this (px) ...
+VIEW_SD_WARNING_PX = 5.0
+#: ... or the angle's this (deg).
+ANGLE_SD_WARNING_DEG = 5.0
+
+
+def uncertainty_warning(spread: PlanUncertainty) -> str | None:
+    """The warning of a plan whose standard deviations are large, else None."""
+    view_sd = float(np.max(spread.view_sd_px))
+    angle_sd = float(np.rad2deg(spread.angle_sd))
+    if view_sd <= VIEW_SD_WARNING_PX and angle_sd <= ANGLE_SD_WARNING_DEG:
+        return None
+    return (
+        f"the plan is uncertain: its views have a standard deviation of up to {view_sd:.1f} "
+        f"px and its rotation angle {angle_sd:.1f} deg (from the fit's covariance), so the "
+        "views may be far off; give more gripper points, calibration points or extra_poses"
+    )
