@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -19,6 +20,7 @@ from drake_ibvs.testing.synthetic_tasks import (
     random_rotation,
     random_task,
     rotation_matrix,
+    turntable_task,
 )
 
 SEEDS = st.integers(min_value=0, max_value=2**32 - 1)
@@ -333,3 +335,48 @@ def test_bad_arguments_raise_the_project_error() -> None:
         task.measure(1.0, None)
     with pytest.raises(DrakeIbvsError):
         task.true_views(0)
+
+
+def _rigid(camera: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """K, world-to-camera R and centre of a (3, 4) camera K [R | -R c]."""
+    K, R = scipy.linalg.rq(camera[:, :3])
+    signs = np.diag(np.sign(np.diag(K)))
+    K, R = K @ signs, signs @ R
+    return K / K[2, 2], R, -np.linalg.solve(camera[:, :3], camera[:, 3])
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=SEEDS, extra=st.sampled_from([0, 3]))
+def test_turntable_is_a_critical_motion(seed: int, extra: int) -> None:
+    task = turntable_task(np.random.default_rng(seed), num_extra_poses=extra)
+    axis = np.array([0.0, 1.0, 0.0])
+    assert task.kind == "turntable" and task.is_pure_rotation
+    assert 10 <= task.num_points <= 40
+    assert np.deg2rad(20) <= task.angle <= np.deg2rad(40)
+    # the goal and every extra pose turn about the vertical axis through the work centre
+    np.testing.assert_allclose(np.abs(task.axis), axis)
+    np.testing.assert_allclose(task.points_initial @ task.rotation.T, task.points_goal, atol=1e-12)
+    for pose in task.points_extra:
+        turn = pose.T @ np.linalg.pinv(task.points_initial.T)
+        np.testing.assert_allclose(turn @ axis, axis, atol=1e-9)
+        np.testing.assert_allclose(turn @ turn.T, np.eye(3), atol=1e-9)
+    # the rig: one camera (same K), the right one the left one turned about the same axis
+    K_left, R_left, c_left = _rigid(task.rig.left)
+    K_right, R_right, c_right = _rigid(task.rig.right)
+    np.testing.assert_allclose(K_left, K_right, atol=1e-9)
+    relative = R_right.T @ R_left  # world turn taking the left camera to the right one
+    np.testing.assert_allclose(relative @ axis, axis, atol=1e-9)
+    np.testing.assert_allclose(relative @ c_left, c_right, atol=1e-9)
+    assert np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1)) >= np.deg2rad(10) - 1e-9
+    # everything in view, the truth starts at the initial and ends at the goal images
+    views = task.true_views(6, task.ground_truth_mode())
+    assert _in_image(task, views) and _in_image(task, task.calibration)
+    np.testing.assert_allclose(views[0], task.initial, atol=1e-9)
+    np.testing.assert_allclose(views[-1], task.goal, atol=1e-9)
+
+
+def test_turntable_bad_arguments_raise_the_project_error() -> None:
+    with pytest.raises(DrakeIbvsError, match="num_points"):
+        turntable_task(np.random.default_rng(0), num_points=4)
+    with pytest.raises(DrakeIbvsError, match="rotation_deg"):
+        turntable_task(np.random.default_rng(0), rotation_deg=(30.0, 20.0))

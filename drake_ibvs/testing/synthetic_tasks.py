@@ -51,6 +51,8 @@ __all__ = [
     "random_task",
     "random_unit_vector",
     "rotation_matrix",
+    "turntable_rig",
+    "turntable_task",
 ]
 
 
