@@ -154,15 +154,15 @@ def _unbiased(
     )  # fmt: skip
     if prior_weight == 0 and frame_prior is None:
         return model, covariance
+    if covariance.without_priors().angle_sd > PRIOR_INFORMATION_RATIO * covariance.angle_sd:
+        return model, covariance
     free, parameters = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
-    free_covariance = BundleCovariance(
+    if not is_admissible(free, canonical, scene_points):
+        return model, covariance
+    return free, BundleCovariance(
         recon.images, canonical[1], parameters, 0.0, None, scene_points,
         recon.scene_correspondences,
     )  # fmt: skip
-    determined = free_covariance.angle_sd <= PRIOR_INFORMATION_RATIO * covariance.angle_sd
-    if determined and is_admissible(free, canonical, scene_points):
-        return free, free_covariance
-    return model, covariance
 
 
 def estimate_bundle(recon: Reconstruction) -> MotionEstimate:

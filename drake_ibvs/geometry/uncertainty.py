@@ -14,6 +14,7 @@ model's Euclidean frame, every parameter at once).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,22 +91,32 @@ def _views(
 
 
 def _right_camera_jacobian(problem: _Problem, x: np.ndarray, camera: np.ndarray) -> np.ndarray:
-    """d(bundle residuals)/d(entries of P') `(R, 12)` by central differences."""
-    steps = DIFFERENCE_STEP * max(np.abs(camera).max(), 1.0)
-    columns = []
-    for index in range(12):
-        shifted = []
-        for sign in (1.0, -1.0):
-            moved = camera.copy().ravel()
-            moved[index] += sign * steps
-            moved = moved.reshape(3, 4)
-            other = _Problem(
-                moved[:, :3], moved[:, 3], problem.images, problem.prior_weight,
-                problem.frame_prior,
-            )  # fmt: skip
-            shifted.append(other.evaluate(x, False))
-        columns.append((shifted[0] - shifted[1]) / (2 * steps))
-    return np.column_stack(columns)
+    """d(bundle residuals)/d(entries of P') `(R, 12)`: the right image's pixels analytically
+    (u = P'_0 Y / P'_2 Y with Y = A^-1 (Z, 1)), the prior's terms by central differences."""
+    K, v, rotation_vectors, translations, points = problem.unpack(x)
+    rotations = np.concatenate([np.eye(3)[None], _rodrigues_batch(rotation_vectors)])
+    translations = np.vstack([np.zeros(3), translations])
+    Z = points @ np.swapaxes(rotations, 1, 2) + translations[:, None]  # (J, M, 3)
+    Y = np.concatenate([Z @ K.T, Z @ v[:, None] + 1], axis=-1)  # (J, M, 4)
+    w = Y @ camera.T
+    uv = w[..., :2] / w[..., 2:]
+    d_uv = np.zeros(w.shape[:-1] + (2, 3))
+    d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
+    d_uv[..., 2] = -uv / w[..., 2:]
+    pixels = np.zeros((problem.num_poses, 2, problem.num_points, 2, 12))
+    pixels[:, 1] = (d_uv[..., :, None] * Y[..., None, None, :]).reshape(w.shape[:-1] + (2, 12))
+    jacobian = pixels.reshape(-1, 12)
+    if not problem.num_prior:
+        return jacobian
+    step = DIFFERENCE_STEP * max(np.abs(camera).max(), 1.0)
+    moved = camera.ravel() + step * np.vstack([np.eye(12), -np.eye(12)])  # (24, 12)
+    moved = moved.reshape(-1, 3, 4)
+    cameras = np.stack(
+        [np.broadcast_to(K, (24, 3, 3)), moved[:, :, :3] @ K + moved[:, :, 3:] * v[None, None]],
+        axis=1,
+    )
+    prior, _ = problem._prior(cameras, False)
+    return np.vstack([jacobian, ((prior[:12] - prior[12:]) / (2 * step)).T])
 
 
 def _scene_blocks(
@@ -155,9 +166,10 @@ class BundleCovariance:
         problem = _Problem(camera[:, :3], camera[:, 3], images, prior_weight, frame_prior)
         residuals, jacobian = problem.evaluate(parameters, True)
         jacobian = np.hstack([jacobian, _right_camera_jacobian(problem, parameters, camera)])
-        normal = jacobian.T @ jacobian
-        square_sum = float(np.sum(residuals[: images.size] ** 2))
-        observations, unknowns = images.size, problem.num_params + 7  # F: 7 degrees of freedom
+        pixel_rows = images.size
+        normal = jacobian[:pixel_rows].T @ jacobian[:pixel_rows]
+        square_sum = float(np.sum(residuals[:pixel_rows] ** 2))
+        observations, unknowns = pixel_rows, problem.num_params + 7  # F: 7 degrees of freedom
         if len(scene_points):
             scene_res, d_point, d_camera = _scene_blocks(camera, scene_points, scene_images)
             square_sum += float(np.sum(scene_res**2))
@@ -171,12 +183,23 @@ class BundleCovariance:
             )
             normal[-12:, -12:] += reduced
         self.noise_px = float(np.sqrt(square_sum / max(observations - unknowns, 1)))
+        self._pixel_normal = normal
+        prior_rows = jacobian[pixel_rows:]
+        self.root = self._root(normal + prior_rows.T @ prior_rows)
+        self.problem, self.parameters, self.camera = problem, parameters, camera
+
+    def _root(self, normal: np.ndarray) -> np.ndarray:
+        """`(P, R)` with covariance = root @ root.T: the scaled pseudo-inverse of `normal`."""
         scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
         values, vectors = np.linalg.eigh(normal / np.outer(scale, scale))
         keep = values > GAUGE_TOLERANCE * values[-1]
-        #: covariance = root @ root.T, `(P, R)` over (parameters, entries of P')
-        self.root = self.noise_px * vectors[:, keep] / np.sqrt(values[keep]) / scale[:, None]
-        self.problem, self.parameters, self.camera = problem, parameters, camera
+        return self.noise_px * vectors[:, keep] / np.sqrt(values[keep]) / scale[:, None]
+
+    def without_priors(self) -> BundleCovariance:
+        """The covariance at the same parameters with the priors' terms left out."""
+        other = copy.copy(self)
+        other.root = self._root(self._pixel_normal)
+        return other
 
     @property
     def angle_sd(self) -> float:
