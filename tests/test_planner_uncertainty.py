@@ -97,11 +97,12 @@ def test_linearised_view_spread_matches_sampling(task) -> None:
 
 
 def test_a_large_uncertainty_warns() -> None:
-    assert uncertainty_warning(PlanUncertainty(np.deg2rad(0.5), np.array([0.5, 1.0]), 0.5)) is None
-    big_view = uncertainty_warning(PlanUncertainty(np.deg2rad(0.5), np.array([0.5, 50.0]), 0.5))
-    assert big_view is not None and "50.0 px" in big_view
-    big_angle = uncertainty_warning(PlanUncertainty(np.deg2rad(30.0), np.array([1.0]), 0.5))
-    assert big_angle is not None and "30.0 deg" in big_angle
+    calm = PlanUncertainty(np.deg2rad(30.0), np.array([0.5, 1.0]), 0.5)
+    assert uncertainty_warning(calm) is None  # a large angle sd alone does not warn
+    wide = uncertainty_warning(PlanUncertainty(np.deg2rad(0.5), np.array([0.5, 50.0]), 0.5))
+    assert wide is not None and "50.0 px" in wide and "0.5 deg" in wide
+    nan = PlanUncertainty(np.nan, np.array([np.nan]), np.nan)
+    assert uncertainty_warning(nan) is None
 
 
 def test_an_uncertain_plan_carries_the_warning() -> None:

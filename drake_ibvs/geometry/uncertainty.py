@@ -225,20 +225,21 @@ class BundleCovariance:
         return PlanUncertainty(self.angle_sd, np.sqrt(variance).max(axis=(1, 2)), self.noise_px)
 
 
-#: A plan warns when a view's standard deviation exceeds this (px) ...
-VIEW_SD_WARNING_PX = 5.0
-#: ... or the angle's this (deg).
-ANGLE_SD_WARNING_DEG = 5.0
+#: A plan warns when a view's standard deviation exceeds this (px): the failure threshold
+#: of benchmarks/planner.py, where it flags about half of the plans more than 10 px off and
+#: about 3 % of the others (benchmarks/README.md, "Uncertainty"). The angle's standard
+#: deviation is no such signal: with two poses it is often large while the views are right.
+VIEW_SD_WARNING_PX = 10.0
 
 
 def uncertainty_warning(spread: PlanUncertainty) -> str | None:
-    """The warning of a plan whose standard deviations are large, else None."""
+    """The warning of a plan whose views are uncertain, else None."""
     view_sd = float(np.max(spread.view_sd_px))
-    angle_sd = float(np.rad2deg(spread.angle_sd))
-    if view_sd <= VIEW_SD_WARNING_PX and angle_sd <= ANGLE_SD_WARNING_DEG:
+    if not view_sd > VIEW_SD_WARNING_PX:
         return None
     return (
         f"the plan is uncertain: its views have a standard deviation of up to {view_sd:.1f} "
-        f"px and its rotation angle {angle_sd:.1f} deg (from the fit's covariance), so the "
-        "views may be far off; give more gripper points, calibration points or extra_poses"
+        f"px (rotation angle: {np.rad2deg(spread.angle_sd):.1f} deg), from the fit's "
+        "covariance, so the views may be far off; give more gripper points, calibration "
+        "points or extra_poses"
     )
