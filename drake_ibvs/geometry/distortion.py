@@ -1,0 +1,100 @@
+"""Radial lens distortion, removed from the pixels before planning.
+
+Two ways: the one-parameter division model estimated together with F from the
+correspondences alone (Fitzgibbon, CVPR 2001), centred at the image centre, which needs the
+image size; or known OpenCV coefficients (`cv2.undistortPoints`), when the user has them.
+Both return pixels of an ideal pinhole camera, to be given to `plan_trajectory`.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.epipolar import estimate_fundamental, symmetric_epipolar_distance
+
+#: The search range of the division parameter, in units of the image's half diagonal
+#: (lambda r^2 = -0.5 at the corners is a strong barrel distortion).
+DIVISION_RANGE = (-0.6, 0.6)
+
+
+def undistort_division(
+    points: np.ndarray, distortion: float, image_size: tuple[int, int]
+) -> np.ndarray:
+    """Pixels `(..., 2)` without the division model's distortion x_u = c + d / (1 + k r^2).
+
+    c is the image centre, d = x - c and r = |d| over the half diagonal of the
+    `image_size` (width, height) image, so `distortion` k does not depend on the image scale.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    width, height = image_size
+    centre = 0.5 * np.array([width, height], dtype=np.float64)
+    half_diagonal = 0.5 * np.hypot(width, height)
+    offset = points - centre
+    radius2 = np.sum(offset**2, axis=-1, keepdims=True) / half_diagonal**2
+    denominator = 1.0 + distortion * radius2
+    if np.any(denominator <= 0):
+        raise DrakeIbvsError(
+            f"the division distortion {distortion:g} maps some pixels through infinity; "
+            "it cannot describe this image"
+        )
+    return centre + offset / denominator
+
+
+def estimate_division_distortion(
+    left: np.ndarray, right: np.ndarray, image_size: tuple[int, int]
+) -> tuple[float, np.ndarray, float]:
+    """The division parameter k shared by both cameras, with F, from correspondences.
+
+    `left`, `right` `(N, 2)` distorted pixels (N >= 8, e.g. every correspondence of a plan);
+    k minimises the RMS symmetric epipolar distance of the F estimated from the undistorted
+    points (a one-dimensional search over :data:`DIVISION_RANGE`, F by the normalised
+    eight-point algorithm at each k). Returns k, F `(3, 3)` and that RMS (px).
+    """
+    left, right = np.asarray(left, np.float64), np.asarray(right, np.float64)
+    if left.shape != right.shape or left.ndim != 2 or left.shape[1] != 2 or len(left) < 8:
+        raise DrakeIbvsError("give (N, 2) left and right pixels with N >= 8 correspondences")
+    width, height = image_size
+    if not (width > 0 and height > 0):
+        raise DrakeIbvsError(f"image_size must be (width, height) > 0, got {image_size}")
+
+    def rms(distortion: float) -> float:
+        try:
+            a = undistort_division(left, distortion, image_size)
+            b = undistort_division(right, distortion, image_size)
+        except DrakeIbvsError:
+            return np.inf
+        F = estimate_fundamental(a, b)
+        return float(np.sqrt(np.mean(symmetric_epipolar_distance(F, a, b) ** 2)))
+
+    grid = np.linspace(*DIVISION_RANGE, 25)
+    start = grid[int(np.argmin([rms(k) for k in grid]))]
+    step = grid[1] - grid[0]
+    fit = minimize_scalar(
+        rms, bounds=(start - step, start + step), method="bounded", options={"xatol": 1e-5}
+    )
+    distortion = float(fit.x)
+    a = undistort_division(left, distortion, image_size)
+    b = undistort_division(right, distortion, image_size)
+    return distortion, estimate_fundamental(a, b), float(fit.fun)
+
+
+def undistort_opencv(
+    points: np.ndarray, camera_matrix: np.ndarray, coefficients: np.ndarray
+) -> np.ndarray:
+    """Pixels `(..., 2)` of one camera without its known OpenCV distortion `coefficients`.
+
+    `camera_matrix` `(3, 3)` and `coefficients` (k1, k2, p1, p2[, k3, ...]) as
+    `cv2.calibrateCamera` gives them; the result is in the same pixel frame (P = K).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    camera_matrix = np.asarray(camera_matrix, dtype=np.float64)
+    if camera_matrix.shape != (3, 3):
+        raise DrakeIbvsError("camera_matrix must be a 3x3 matrix")
+    flat = points.reshape(-1, 1, 2)
+    ideal = cv2.undistortPoints(
+        flat, camera_matrix, np.asarray(coefficients, np.float64), P=camera_matrix
+    )
+    return ideal.reshape(points.shape)

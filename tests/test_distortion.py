@@ -1,0 +1,103 @@
+"""Tests of radial distortion removal (drake_ibvs.geometry.distortion)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.distortion import (
+    estimate_division_distortion,
+    undistort_division,
+    undistort_opencv,
+)
+from drake_ibvs.geometry.epipolar import estimate_fundamental, symmetric_epipolar_distance
+from drake_ibvs.testing.synthetic_tasks import random_task
+
+CORNERS = Path(__file__).resolve().parent / "data" / "stereo_chessboard_corners.json"
+
+
+def _distort_division(points: np.ndarray, k: float, size: tuple[int, int]) -> np.ndarray:
+    """The inverse of undistort_division: r_u = r_d / (1 + k r_d^2) solved for r_d."""
+    centre = 0.5 * np.array(size, float)
+    scale = 0.5 * np.hypot(*size)
+    offset = (points - centre) / scale
+    r_u = np.linalg.norm(offset, axis=-1, keepdims=True)
+    r_d = (1 - np.sqrt(1 - 4 * k * r_u**2)) / (2 * k * r_u)
+    return centre + offset * (r_d / r_u) * scale
+
+
+def _rms(left: np.ndarray, right: np.ndarray) -> float:
+    F = estimate_fundamental(left, right)
+    return float(np.sqrt(np.mean(symmetric_epipolar_distance(F, left, right) ** 2)))
+
+
+def test_division_model_round_trip() -> None:
+    points = np.random.default_rng(0).uniform(0, 300, (50, 2))
+    distorted = _distort_division(points, -0.12, (300, 300))
+    assert np.abs(distorted - points).max() > 2.0  # a visible distortion
+    np.testing.assert_allclose(undistort_division(distorted, -0.12, (300, 300)), points, atol=1e-9)
+
+
+def test_division_distortion_is_recovered_from_correspondences_alone() -> None:
+    task = random_task(np.random.default_rng(4), num_calibration=40)
+    size = (task.rig.width, task.rig.height)
+    left = np.vstack([task.calibration[0], task.initial[0], task.goal[0]])
+    right = np.vstack([task.calibration[1], task.initial[1], task.goal[1]])
+    k = -0.1
+    distorted = [_distort_division(x, k, size) for x in (left, right)]
+    assert _rms(*distorted) > 0.1  # the pinhole F no longer fits
+    estimate, F, rms = estimate_division_distortion(*distorted, size)
+    assert estimate == pytest.approx(k, abs=2e-3)
+    assert rms < 0.02
+    assert F.shape == (3, 3)
+
+
+def test_chessboard_division_model_explains_the_lens() -> None:
+    """OpenCV's stereo chessboard (k1 = -0.27 from cv2.calibrateCamera): the division model,
+    from the correspondences of two poses alone, brings F's epipolar RMS on all corners close
+    to that with OpenCV's own distortion removed."""
+    document = json.loads(CORNERS.read_text())
+    points, size = np.array(document["corners"]), tuple(document["image_size"])
+    left, right = points[:, 0].reshape(-1, 2), points[:, 1].reshape(-1, 2)
+    raw = _rms(left, right)
+    k, _, _ = estimate_division_distortion(
+        points[:2, 0].reshape(-1, 2), points[:2, 1].reshape(-1, 2), size
+    )
+    assert -0.25 < k < -0.1  # barrel distortion, as OpenCV finds
+    division = _rms(undistort_division(left, k, size), undistort_division(right, k, size))
+    grid = np.zeros((54, 3), np.float32)
+    grid[:, :2] = np.mgrid[:9, :6].T.reshape(-1, 2)
+    known = []
+    for side in (0, 1):
+        images = [c[side].astype(np.float32) for c in points]
+        _, K, d, _, _ = cv2.calibrateCamera([grid] * len(points), images, size, None, None)
+        known.append(undistort_opencv(points[:, side].reshape(-1, 2), K, d))
+    opencv = _rms(*known)
+    assert division < 0.7 * raw
+    assert opencv < division < 1.15 * opencv
+
+
+def test_opencv_undistortion_inverts_projection_distortion() -> None:
+    K = np.array([[500.0, 0, 320], [0, 510, 240], [0, 0, 1]])
+    d = np.array([-0.27, 0.08, 0.001, -0.002, 0.0])
+    rng = np.random.default_rng(1)
+    X = np.column_stack([rng.uniform(-0.5, 0.5, (30, 2)), np.full(30, 1.5)])
+    ideal = (X @ K.T)[:, :2] / X[:, 2:]
+    distorted, _ = cv2.projectPoints(X, np.zeros(3), np.zeros(3), K, d)
+    np.testing.assert_allclose(undistort_opencv(distorted.reshape(-1, 2), K, d), ideal, atol=1e-3)
+
+
+def test_bad_distortion_input_raises_the_project_error() -> None:
+    with pytest.raises(DrakeIbvsError, match="N >= 8"):
+        estimate_division_distortion(np.zeros((5, 2)), np.zeros((5, 2)), (300, 300))
+    with pytest.raises(DrakeIbvsError, match="image_size"):
+        estimate_division_distortion(np.zeros((9, 2)), np.zeros((9, 2)), (0, 300))
+    with pytest.raises(DrakeIbvsError, match="through infinity"):
+        undistort_division(np.array([[0.0, 0.0]]), -2.0, (300, 300))
+    with pytest.raises(DrakeIbvsError, match="3x3"):
+        undistort_opencv(np.zeros((3, 2)), np.eye(2), np.zeros(5))
