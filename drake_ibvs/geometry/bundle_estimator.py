@@ -154,7 +154,7 @@ def _unbiased(
     )  # fmt: skip
     if prior_weight == 0 and frame_prior is None:
         return model, covariance
-    if covariance.without_priors().angle_sd > PRIOR_INFORMATION_RATIO * covariance.angle_sd:
+    if not covariance.without_priors().angle_sd <= PRIOR_INFORMATION_RATIO * covariance.angle_sd:
         return model, covariance
     free, parameters = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
     if not is_admissible(free, canonical, scene_points):

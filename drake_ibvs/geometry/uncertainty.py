@@ -179,7 +179,7 @@ class BundleCovariance:
             point_normal = np.swapaxes(d_point, 1, 2) @ d_point  # (S, 3, 3)
             cross = np.swapaxes(d_point, 1, 2) @ d_camera  # (S, 3, 12)
             reduced = np.einsum("sra,srb->ab", d_camera, d_camera) - np.einsum(
-                "sia,sib->ab", cross, np.linalg.solve(point_normal, cross)
+                "sia,sib->ab", cross, np.linalg.pinv(point_normal) @ cross
             )
             normal[-12:, -12:] += reduced
         self.noise_px = float(np.sqrt(square_sum / max(observations - unknowns, 1)))
@@ -189,7 +189,10 @@ class BundleCovariance:
         self.problem, self.parameters, self.camera = problem, parameters, camera
 
     def _root(self, normal: np.ndarray) -> np.ndarray:
-        """`(P, R)` with covariance = root @ root.T: the scaled pseudo-inverse of `normal`."""
+        """`(P, R)` with covariance = root @ root.T: the scaled pseudo-inverse of `normal`
+        (NaN where the fit's Jacobian is not finite)."""
+        if not (np.all(np.isfinite(normal)) and np.isfinite(self.noise_px)):
+            return np.full((len(normal), 1), np.nan)
         scale = np.sqrt(np.maximum(np.diag(normal), 1e-300))
         values, vectors = np.linalg.eigh(normal / np.outer(scale, scale))
         keep = values > GAUGE_TOLERANCE * values[-1]
