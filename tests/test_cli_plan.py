@@ -115,3 +115,22 @@ def test_version_is_the_installed_distribution_version(capsys) -> None:
         main(["--version"])
     assert exit_info.value.code == 0
     assert capsys.readouterr().out.strip() == f"drake-ibvs {version('drake-ibvs')}"
+
+
+def _shift_all(document: dict, shift: float) -> None:
+    for key in ("calibration", "initial", "goal"):
+        for side in ("left", "right"):
+            document[key][side] = [[u + shift, v] for u, v in document[key][side]]
+
+
+def test_pixels_far_from_the_origin_plan_and_beyond_any_image_exit_2(
+    tmp_path, capsys, exact_input
+) -> None:
+    _shift_all(exact_input, 1e5)
+    assert main(["plan", str(_write(tmp_path, exact_input))]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert np.min(np.array(plan["views"][3]["left"])[:, 0]) > 1e5
+    _shift_all(exact_input, 1e12)
+    assert main(["plan", str(_write(tmp_path, exact_input))]) == 2
+    err = capsys.readouterr().err
+    assert "beyond 1e+09 px" in err and "Traceback" not in err

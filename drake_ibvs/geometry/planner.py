@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
+from drake_ibvs.geometry.image_shift import image_shift
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
 from drake_ibvs.geometry.reconstruction import reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
@@ -142,9 +144,39 @@ def plan_trajectory(
         raise DrakeIbvsError(f"unknown method {method!r}; choose one of {sorted(ESTIMATORS)}")
 
     images = np.stack([initial, goal, *extra])
-    recon = reconstruct(images, calibration)
-    check_not_coplanar(initial, "initial", recon.epipolar_rms_px)
-    check_not_coplanar(goal, "goal", recon.epipolar_rms_px)
+    try:
+        result = _plan(images, calibration, method, knot_index)
+        synthesized = result.synthesize(np.arange(views + 1) / views)
+    except (cv2.error, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as error:
+        raise DrakeIbvsError(
+            f"the planner's numerics failed on these pixels ({type(error).__name__}: "
+            f"{str(error).strip().splitlines()[-1]}); check the correspondences and that the "
+            "coordinates are pixels of a sensible size"
+        ) from None
+    if not np.all(np.isfinite(synthesized)):
+        raise DrakeIbvsError(
+            "the planned views are not finite: the estimated motion sends the gripper "
+            "through the plane at infinity; check the correspondences or give extra_poses"
+        )
+    object.__setattr__(result, "views", synthesized)
+    object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
+    return result
+
+
+def _plan(
+    images: np.ndarray, calibration: np.ndarray | None, method: str, knot_index: int
+) -> PlanResult:
+    """The plan of `(J, 2, M, 2)` validated pixels, without its views."""
+    shift = image_shift(images, calibration)
+    if shift is None:
+        recon = reconstruct(images, calibration)
+    else:
+        recon = reconstruct(
+            shift.shift(images), None if calibration is None else shift.shift(calibration)
+        )
+    epipolar_rms_px = recon.epipolar_rms_px * (1.0 if shift is None else shift.unit)
+    check_not_coplanar(images[0], "initial", epipolar_rms_px)
+    check_not_coplanar(images[1], "goal", epipolar_rms_px)
     estimate = ESTIMATORS[method](recon)
     screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
     warnings = list(estimate.warnings)
@@ -155,23 +187,23 @@ def plan_trajectory(
             "of a straight knot-point path; give extra_poses to plan the straight path"
         )
     kind = "pure_rotation" if screw.plane_at_infinity is None else screw.kind
-    result = PlanResult(
+    F, H = recon.F, recon.frame.T @ estimate.H @ recon.frame
+    if shift is not None:
+        estimate = replace(estimate, cameras=shift.cameras(*estimate.cameras))
+        F, H = shift.fundamental(F), shift.motion(H, F)
+    return PlanResult(
         views=np.empty(0),
         knot_points=np.empty(0),
         rotation_angle=screw.theta,
         eigenvalues=screw.eigenvalues,
-        F=recon.F,
-        H=recon.frame.T @ estimate.H @ recon.frame,
+        F=F,
+        H=H,
         method=method,
         reprojection_rms_px=_motion_reprojection_rms(estimate, images),
-        epipolar_rms_px=recon.epipolar_rms_px,
+        epipolar_rms_px=epipolar_rms_px,
         kind=kind,
         knot_index=knot_index,
         warnings=tuple(warnings),
         _screw=screw,
         _estimate=estimate,
     )
-    synthesized = result.synthesize(np.arange(views + 1) / views)
-    object.__setattr__(result, "views", synthesized)
-    object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
-    return result

@@ -9,6 +9,8 @@ from drake_ibvs.errors import DrakeIbvsError
 
 #: Two gripper points closer than this in both images count as the same point.
 DUPLICATE_TOLERANCE_PX = 0.5
+#: Coordinates beyond this are not pixels of any camera (and squared, they overflow).
+MAX_COORDINATE_PX = 1e9
 
 
 def as_stereo_points(value: object, name: str, num_points: int | None = None) -> np.ndarray:
@@ -28,6 +30,13 @@ def as_stereo_points(value: object, name: str, num_points: int | None = None) ->
         bad = np.argwhere(~np.isfinite(array))[0]
         side = "left" if bad[0] == 0 else "right"
         raise DrakeIbvsError(f"{name} has a NaN or infinite coordinate ({side} point {bad[1]})")
+    if np.max(np.abs(array)) > MAX_COORDINATE_PX:
+        bad = np.unravel_index(np.argmax(np.abs(array)), array.shape)
+        side = "left" if bad[0] == 0 else "right"
+        raise DrakeIbvsError(
+            f"{name} has a coordinate of {array[bad]:.3g} ({side} point {bad[1]}), beyond "
+            f"{MAX_COORDINATE_PX:.0e} px: the planner takes pixel coordinates"
+        )
     if num_points is not None and array.shape[1] != num_points:
         raise DrakeIbvsError(
             f"{name} has {array.shape[1]} points but the initial view has {num_points}: "
