@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from functools import cache
 
 import numpy as np
@@ -10,7 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drake_ibvs.geometry import DrakeIbvsError, plan_trajectory
-from drake_ibvs.testing.synthetic_tasks import random_task
+from drake_ibvs.geometry.planner import MAX_MOTION_POINTS, _spread_subset
+from drake_ibvs.testing.synthetic_tasks import PlanningTask, random_task
 
 WILD_VALUES = [np.nan, np.inf, -np.inf, 0.0, 1e300, -1e300, 1e-300, 1e12, -1e12]
 
@@ -94,3 +96,44 @@ def test_coordinates_beyond_any_image_are_refused() -> None:
     arguments["goal"] = arguments["goal"] + 1e12
     with pytest.raises(DrakeIbvsError, match="beyond 1e"):
         plan_trajectory(**arguments)
+
+
+def _kabsch(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion (R, t) with b ~ a R^T + t of `(M, 3)` point sets."""
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
+    R = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    return R, cb - R @ ca
+
+
+def with_gripper(task: PlanningTask, points: np.ndarray) -> PlanningTask:
+    """`task` with the `(M, 3)` world `points` as its gripper, moved as the old one is."""
+    goal = points @ task.rotation.T + task.translation
+    extra = np.zeros((len(task.points_extra), len(points), 3))
+    for k, old in enumerate(task.points_extra):
+        R, t = _kabsch(task.points_initial, old)
+        extra[k] = points @ R.T + t
+    rig = task.rig
+    return replace(
+        task,
+        points_initial=points,
+        points_goal=goal,
+        points_extra=extra,
+        initial=rig.project(points),
+        goal=rig.project(goal),
+        extra_poses=np.moveaxis(rig.project(extra), 0, 1) if len(extra) else extra[:, :0],
+    )
+
+
+def test_many_gripper_points_plan_every_point_from_a_spread_subset() -> None:
+    base = random_task(np.random.default_rng(4))
+    rng = np.random.default_rng(4)
+    points = base.points_initial.mean(axis=0) + rng.uniform(-0.05, 0.05, size=(40, 3))
+    points[:5] = base.points_initial
+    task = with_gripper(base, points)
+    subset = _spread_subset(np.stack([task.initial, task.goal]), 3, MAX_MOTION_POINTS)
+    assert len(set(subset)) == MAX_MOTION_POINTS and 3 in subset
+    assert np.all(np.diff(subset) > 0)
+    result = plan_trajectory(**task.plan_arguments())
+    assert result.views.shape == (7, 2, 40, 2)
+    np.testing.assert_allclose(result.views, task.true_views(6), atol=1e-6)

@@ -13,7 +13,7 @@ from drake_ibvs.geometry.bundle_estimator import estimate_bundle
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
 from drake_ibvs.geometry.image_shift import image_shift
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
-from drake_ibvs.geometry.reconstruction import reconstruct
+from drake_ibvs.geometry.reconstruction import Reconstruction, reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
 from drake_ibvs.geometry.validation import (
     as_stereo_points,
@@ -31,6 +31,12 @@ ESTIMATORS: dict[str, Estimator] = {
     "bundle": estimate_bundle,
 }
 DEFAULT_METHOD = "bundle"
+#: The motion is estimated from at most this many gripper points, spread over the images
+#: (:func:`_spread_subset`): the bundle adjustment's dense normal equations grow with the cube
+#: of the point count (200 points took minutes), and a dozen well-spread points fix the
+#: 15 degrees of freedom of H about as well. Every point is still triangulated, enters F and
+#: is synthesised.
+MAX_MOTION_POINTS = 12
 
 
 def register_estimator(name: str, estimator: Estimator) -> None:
@@ -163,6 +169,39 @@ def plan_trajectory(
     return result
 
 
+def _spread_subset(images: np.ndarray, first: int, count: int) -> np.ndarray:
+    """Indices of `count` gripper points spread over `(J, 2, M, 2)` images, `first` first.
+
+    Farthest-point sampling on each point's pixels in every view: each next point is the
+    one farthest from those chosen. Sorted, so the order of the points is kept.
+    """
+    features = np.moveaxis(images, 2, 0).reshape(images.shape[2], -1)  # (M, J * 4)
+    chosen = [first]
+    distance = np.linalg.norm(features - features[first], axis=1)
+    while len(chosen) < count:
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(features - features[chosen[-1]], axis=1))
+    return np.sort(chosen)
+
+
+def _estimate_from_subset(recon: Reconstruction, method: str, knot_index: int) -> MotionEstimate:
+    """The estimator's motion from at most :data:`MAX_MOTION_POINTS` gripper points.
+
+    The other points keep their triangulation (the same frame and cameras), so the views
+    of all of them can be synthesised.
+    """
+    num_points = recon.poses.shape[1]
+    if num_points <= MAX_MOTION_POINTS:
+        return ESTIMATORS[method](recon)
+    subset = _spread_subset(recon.images, knot_index, MAX_MOTION_POINTS)
+    estimate = ESTIMATORS[method](
+        replace(recon, poses=recon.poses[:, subset], images=recon.images[:, :, subset])
+    )
+    points, goal_points = recon.poses[0].copy(), recon.poses[1].copy()
+    points[subset], goal_points[subset] = estimate.points, estimate.goal_points
+    return replace(estimate, points=points, goal_points=goal_points)
+
+
 def _plan(
     images: np.ndarray, calibration: np.ndarray | None, method: str, knot_index: int
 ) -> PlanResult:
@@ -177,7 +216,7 @@ def _plan(
     epipolar_rms_px = recon.epipolar_rms_px * (1.0 if shift is None else shift.unit)
     check_not_coplanar(images[0], "initial", epipolar_rms_px)
     check_not_coplanar(images[1], "goal", epipolar_rms_px)
-    estimate = ESTIMATORS[method](recon)
+    estimate = _estimate_from_subset(recon, method, knot_index)
     screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
     warnings = list(estimate.warnings)
     if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
