@@ -10,6 +10,7 @@ import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
+from drake_ibvs.geometry.degeneracy import check_half_turn, input_degeneracy_warnings
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
 from drake_ibvs.geometry.image_shift import image_shift
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
@@ -216,9 +217,11 @@ def _plan(
     epipolar_rms_px = recon.epipolar_rms_px * (1.0 if shift is None else shift.unit)
     check_not_coplanar(images[0], "initial", epipolar_rms_px)
     check_not_coplanar(images[1], "goal", epipolar_rms_px)
+    warnings = input_degeneracy_warnings(recon)
     estimate = _estimate_from_subset(recon, method, knot_index)
     screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
-    warnings = list(estimate.warnings)
+    warnings += estimate.warnings
+    warnings += check_half_turn(screw.theta, screw.kind, recon)
     if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
         warnings.append(
             "the motion is a pure rotation, which does not fix the plane at infinity: the "
