@@ -94,6 +94,9 @@ def plan_document(result: PlanResult) -> dict[str, Any]:
         "projective_motion": result.H.tolist(),
         "method": result.method,
         "reprojection_rms_px": float(result.reprojection_rms_px),
+        "epipolar_rms_px": float(result.epipolar_rms_px),
+        "kind": result.kind,
+        "warnings": list(result.warnings),
     }
 
 

@@ -22,6 +22,9 @@ OUTPUT_KEYS = {
     "projective_motion",
     "method",
     "reprojection_rms_px",
+    "epipolar_rms_px",
+    "kind",
+    "warnings",
 }
 
 

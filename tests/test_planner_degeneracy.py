@@ -2,17 +2,20 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from functools import cache
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from drake_ibvs.cli import main
 from drake_ibvs.geometry import DrakeIbvsError, plan_trajectory
 from drake_ibvs.geometry.planner import MAX_MOTION_POINTS, _spread_subset
-from drake_ibvs.testing.synthetic_tasks import PlanningTask, random_task
+from drake_ibvs.testing.synthetic_tasks import PlanningTask, StereoRig, random_task
 
 WILD_VALUES = [np.nan, np.inf, -np.inf, 0.0, 1e300, -1e300, 1e-300, 1e12, -1e12]
 
@@ -137,3 +140,131 @@ def test_many_gripper_points_plan_every_point_from_a_spread_subset() -> None:
     result = plan_trajectory(**task.plan_arguments())
     assert result.views.shape == (7, 2, 40, 2)
     np.testing.assert_allclose(result.views, task.true_views(6), atol=1e-6)
+
+
+def _flattened(task: PlanningTask, height: float, seed: int) -> PlanningTask:
+    """`task` with its gripper projected onto its best plane, then moved off it by up to
+    `height` (m) per point."""
+    points = task.points_initial
+    centre = points.mean(axis=0)
+    normal = np.linalg.svd(points - centre)[2][2]
+    offsets = np.random.default_rng(seed).uniform(-height, height, len(points))
+    flat = points - np.outer((points - centre) @ normal, normal) + np.outer(offsets, normal)
+    return with_gripper(task, flat)
+
+
+def _cli_status(tmp_path, capsys, document: dict) -> tuple[int, dict | None, str]:
+    path = tmp_path / "input.json"
+    path.write_text(json.dumps(document))
+    output = tmp_path / "plan.json"
+    status = main(["plan", str(path), "-o", str(output)])
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return status, json.loads(output.read_text()) if status == 0 else None, err
+
+
+def test_planar_gripper_in_two_poses_is_refused_saying_why_and_what_to_do(
+    tmp_path, capsys
+) -> None:
+    task = _flattened(random_task(np.random.default_rng(0)), 0.0, 0)
+    arguments = task.plan_arguments(0.5, np.random.default_rng(0))
+    with pytest.raises(DrakeIbvsError) as error:
+        plan_trajectory(**arguments)
+    message = str(error.value)
+    assert "coplanar" in message and " px" in message
+    assert "do not fix the 4x4 projective motion" in message and "extra_poses" in message
+    document = task.to_plan_input(0.5, np.random.default_rng(0), rounding=False)
+    status, _, err = _cli_status(tmp_path, capsys, document)
+    assert status == 2 and "coplanar" in err
+
+
+def test_nearly_planar_gripper_in_two_poses_gets_a_warning(tmp_path, capsys) -> None:
+    task = _flattened(random_task(np.random.default_rng(7)), 0.002, 7)
+    arguments = task.plan_arguments(1.0, np.random.default_rng(7))
+    result = plan_trajectory(**arguments)
+    assert any("nearly coplanar" in warning for warning in result.warnings)
+    document = task.to_plan_input(1.0, np.random.default_rng(7), rounding=False)
+    status, plan, err = _cli_status(tmp_path, capsys, document)
+    assert status == 0 and any("nearly coplanar" in w for w in plan["warnings"])
+    assert "warning: the gripper points are nearly coplanar" in err
+
+
+def test_planar_gripper_with_extra_poses_plans_and_with_one_gets_a_warning() -> None:
+    task = _flattened(random_task(np.random.default_rng(2), num_extra_poses=4), 0.0, 2)
+    result = plan_trajectory(**task.plan_arguments(0.3, np.random.default_rng(2)))
+    assert not any("coplanar" in warning for warning in result.warnings)
+    assert np.linalg.norm(result.views - task.true_views(6), axis=-1).mean() < 5.0
+    one = task.with_extra_poses(1).plan_arguments(0.3, np.random.default_rng(2))
+    one = plan_trajectory(**one)
+    assert any("only 1 extra pose" in warning for warning in one.warnings)
+
+
+def test_goal_within_noise_of_the_initial_view_is_refused(tmp_path, capsys) -> None:
+    task = random_task(np.random.default_rng(3))
+    task = replace(task, points_goal=task.points_initial, goal=task.initial)
+    arguments = task.plan_arguments(3.0, np.random.default_rng(3))
+    with pytest.raises(DrakeIbvsError, match="no significant motion"):
+        plan_trajectory(**arguments)
+    document = task.to_plan_input(3.0, np.random.default_rng(3))
+    status, _, err = _cli_status(tmp_path, capsys, document)
+    assert status == 2 and "no significant motion" in err
+
+
+def test_fundamental_matrix_from_one_plane_is_refused(tmp_path, capsys) -> None:
+    """Every correspondence related by one homography: F is not determined."""
+    rng = np.random.default_rng(5)
+    homography = np.array([[1.05, 0.02, -30.0], [-0.01, 0.98, 4.0], [1e-4, -5e-5, 1.0]])
+
+    def stereo(left: np.ndarray) -> np.ndarray:
+        right = cv2.perspectiveTransform(left[None], homography)[0]
+        return np.stack([left, right]) + rng.uniform(-0.5, 0.5, size=(2, *left.shape))
+
+    initial = stereo(rng.uniform(100, 200, size=(6, 2)))
+    goal = stereo(rng.uniform(100, 200, size=(6, 2)))
+    calibration = stereo(rng.uniform(10, 290, size=(30, 2)))
+    with pytest.raises(DrakeIbvsError, match="fundamental matrix is not determined"):
+        plan_trajectory(initial, goal, calibration=calibration)
+    document = {
+        name: {"left": value[0].tolist(), "right": value[1].tolist()}
+        for name, value in (("initial", initial), ("goal", goal), ("calibration", calibration))
+    }
+    status, _, err = _cli_status(tmp_path, capsys, document)
+    assert status == 2 and "fundamental matrix is not determined" in err
+
+
+def _forward_rig() -> StereoRig:
+    """The right camera 0.3 m ahead of the left on (nearly) the same optical axis."""
+    K = np.array([[400.0, 0.0, 150.0], [0.0, 400.0, 150.0], [0.0, 0.0, 1.0]])
+    cameras = [
+        K @ np.hstack([np.eye(3), -np.array([[x], [0.0], [z]])])
+        for x, z in ((0.0, -1.4), (0.003, -1.1))
+    ]
+    return StereoRig(cameras[0], cameras[1], work_radius=0.25)
+
+
+def test_epipole_inside_the_gripper_image_gets_a_warning(tmp_path, capsys) -> None:
+    rng = np.random.default_rng(6)
+    task = random_task(rng, rig=_forward_rig(), translation_mm=(40.0, 80.0), num_calibration=40)
+    # put the gripper around the optical axis, where the epipoles are
+    task = with_gripper(task, 2.0 * (task.points_initial - task.points_initial.mean(axis=0)))
+    result = plan_trajectory(**task.plan_arguments(0.05, np.random.default_rng(6)))
+    assert any("epipole" in warning for warning in result.warnings)
+    document = task.to_plan_input(0.05, np.random.default_rng(6), rounding=False)
+    status, plan, err = _cli_status(tmp_path, capsys, document)
+    assert status == 0 and any("epipole" in w for w in plan["warnings"])
+    assert "warning: the left epipole" in err or "warning: the right epipole" in err
+
+
+def test_half_turns_are_refused_and_near_half_turns_warned(tmp_path, capsys) -> None:
+    exact = random_task(np.random.default_rng([7, 0]), rotation_deg=(180.0, 180.0))
+    with pytest.raises(DrakeIbvsError, match="half turn"):
+        plan_trajectory(**exact.plan_arguments())
+    status, _, err = _cli_status(tmp_path, capsys, exact.to_plan_input(rounding=False))
+    assert status == 2 and "half turn" in err
+    near = random_task(np.random.default_rng([7, 1]), rotation_deg=(168.0, 168.0))
+    result = plan_trajectory(**near.plan_arguments(1.0, np.random.default_rng(1)))
+    assert any("near a half turn" in warning for warning in result.warnings)
+    # exact images of a general screw just short of a half turn: the plan is exact
+    short = random_task(np.random.default_rng([7, 2]), rotation_deg=(179.5, 179.5))
+    plan = plan_trajectory(**short.plan_arguments())
+    np.testing.assert_allclose(plan.views, short.true_views(6), atol=1e-6)

@@ -162,12 +162,13 @@ def check_significant_motion(recon: Reconstruction) -> None:
         )
 
 
-#: Correspondences within this multiple of the noise (and of F_PLANE_FLOOR_PX) of one
-#: homography count as on its plane; F is refused when fewer than F_PLANE_MIN_OFF are off it
-#: (a plane and two points off it fix F only when exact), and a warning says so below
-#: F_PLANE_WARN_OFF.
-F_PLANE_RATIO = 3.0
-F_PLANE_FLOOR_PX = 1.0
+#: Correspondences within this multiple of the noise of a transfer (twice a coordinate's:
+#: both images' errors add up), and of F_PLANE_FLOOR_PX, of one homography count as on its
+#: plane (F fitted to one plane overfits its noise, hence the floor). F is refused when
+#: fewer than F_PLANE_MIN_OFF are off it (a plane and two points off it fix F only when
+#: exact), and a warning says so below F_PLANE_WARN_OFF.
+F_PLANE_RATIO = 4.0
+F_PLANE_FLOOR_PX = 2.0
 F_PLANE_MIN_OFF = 2
 F_PLANE_WARN_OFF = 6
 
@@ -176,7 +177,7 @@ def check_fundamental_not_planar(recon: Reconstruction) -> list[str]:
     """Refuse F from correspondences that (nearly) all lie on one scene plane."""
     left = np.vstack([recon.scene_correspondences[0], recon.images[:, 0].reshape(-1, 2)])
     right = np.vstack([recon.scene_correspondences[1], recon.images[:, 1].reshape(-1, 2)])
-    threshold = max(F_PLANE_RATIO * np.sqrt(2.0) * noise_level_px(recon), F_PLANE_FLOOR_PX)
+    threshold = max(F_PLANE_RATIO * 2.0 * noise_level_px(recon), F_PLANE_FLOOR_PX)
     homography, mask = cv2.findHomography(left, right, cv2.RANSAC, threshold, maxIters=2000)
     if homography is None or mask is None:
         return []
@@ -230,8 +231,15 @@ def input_degeneracy_warnings(recon: Reconstruction) -> list[str]:
     DrakeIbvsError for a configuration whose plan the pixels do not determine."""
     warnings = check_fundamental_not_planar(recon)
     check_significant_motion(recon)
-    warnings += check_gripper_planarity(recon)
-    return warnings + check_epipoles_outside_gripper(recon)
+    epipoles = check_epipoles_outside_gripper(recon)
+    try:
+        warnings += check_gripper_planarity(recon)
+    except DrakeIbvsError as error:
+        if not epipoles:
+            raise
+        # near an epipole the disparities, and so the parallax off a plane, vanish
+        raise DrakeIbvsError(f"{error}; and {epipoles[0]}") from None
+    return warnings + epipoles
 
 
 #: Near a half turn the images barely fix which way round the gripper turns (at 180 deg both
