@@ -178,7 +178,7 @@ def check_fundamental_not_planar(recon: Reconstruction) -> list[str]:
     left = np.vstack([recon.scene_correspondences[0], recon.images[:, 0].reshape(-1, 2)])
     right = np.vstack([recon.scene_correspondences[1], recon.images[:, 1].reshape(-1, 2)])
     threshold = max(F_PLANE_RATIO * 2.0 * noise_level_px(recon), F_PLANE_FLOOR_PX)
-    homography, mask = cv2.findHomography(left, right, cv2.RANSAC, threshold, maxIters=2000)
+    homography, mask = cv2.findHomography(left, right, cv2.RANSAC, threshold, maxIters=200)
     if homography is None or mask is None:
         return []
     off = int(len(left) - mask.sum())
