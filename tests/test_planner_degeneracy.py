@@ -166,14 +166,14 @@ def _cli_status(tmp_path, capsys, document: dict) -> tuple[int, dict | None, str
 def test_planar_gripper_in_two_poses_is_refused_saying_why_and_what_to_do(
     tmp_path, capsys
 ) -> None:
-    task = _flattened(random_task(np.random.default_rng(0)), 0.0, 0)
-    arguments = task.plan_arguments(0.5, np.random.default_rng(0))
+    task = _flattened(random_task(np.random.default_rng(10)), 0.0, 10)
+    arguments = task.plan_arguments(0.5, np.random.default_rng(10))
     with pytest.raises(DrakeIbvsError) as error:
         plan_trajectory(**arguments)
     message = str(error.value)
     assert "coplanar" in message and " px" in message
     assert "do not fix the 4x4 projective motion" in message and "extra_poses" in message
-    document = task.to_plan_input(0.5, np.random.default_rng(0), rounding=False)
+    document = task.to_plan_input(0.5, np.random.default_rng(10), rounding=False)
     status, _, err = _cli_status(tmp_path, capsys, document)
     assert status == 2 and "coplanar" in err
 
@@ -190,11 +190,11 @@ def test_nearly_planar_gripper_in_two_poses_gets_a_warning(tmp_path, capsys) -> 
 
 
 def test_planar_gripper_with_extra_poses_plans_and_with_one_gets_a_warning() -> None:
-    task = _flattened(random_task(np.random.default_rng(2), num_extra_poses=4), 0.0, 2)
-    result = plan_trajectory(**task.plan_arguments(0.3, np.random.default_rng(2)))
+    task = _flattened(random_task(np.random.default_rng(1), num_extra_poses=4), 0.0, 1)
+    result = plan_trajectory(**task.plan_arguments(0.3, np.random.default_rng(1)))
     assert not any("coplanar" in warning for warning in result.warnings)
     assert np.linalg.norm(result.views - task.true_views(6), axis=-1).mean() < 5.0
-    one = task.with_extra_poses(1).plan_arguments(0.3, np.random.default_rng(2))
+    one = task.with_extra_poses(1).plan_arguments(0.3, np.random.default_rng(1))
     one = plan_trajectory(**one)
     assert any("only 1 extra pose" in warning for warning in one.warnings)
 

@@ -21,9 +21,12 @@ NOISE_FLOOR_PX = 1e-3
 
 
 def noise_level_px(recon: Reconstruction) -> float:
-    """The noise of one pixel coordinate: F's epipolar RMS / sqrt 2 (floored at
-    :data:`NOISE_FLOOR_PX`). The epipolar distance has the errors of both images in it."""
-    return max(recon.epipolar_rms_px / np.sqrt(2.0), NOISE_FLOOR_PX)
+    """The noise of one pixel coordinate: F's epipolar RMS / sqrt 2, corrected for the 7
+    degrees of freedom F took from its N correspondences (floored at :data:`NOISE_FLOOR_PX`).
+    The epipolar distance has the errors of both images in it."""
+    count = recon.scene_correspondences.shape[1] + recon.images.shape[0] * recon.images.shape[2]
+    dof = np.sqrt(count / max(count - 7, 1))
+    return max(dof * recon.epipolar_rms_px / np.sqrt(2.0), NOISE_FLOOR_PX)
 
 
 @dataclass(frozen=True)
@@ -101,11 +104,12 @@ def gripper_coplanarity(recon: Reconstruction) -> Coplanarity:
 
 #: Two poses of a gripper closer to planar than this (:attr:`Coplanarity.ratio`) are refused,
 #: and closer than NEAR_PLANAR_RATIO get a warning. A planar gripper at +-1 px measures a
-#: median ratio of 1.2 (p95 2.6), the synthetic 5-point grippers (no four within 10 % of
-#: coplanar) a median of 5.2 (p5 2.9) at +-1 px but only 2.0 at +-3 px, where five points
-#: cannot tell them from planar (benchmarks/README.md, "Degenerate configurations").
-PLANAR_RATIO = 1.5
-NEAR_PLANAR_RATIO = 2.5
+#: median ratio of 1.0 (p95 2.2), the synthetic 5-point grippers (no four within 10 % of
+#: coplanar) a median of 4.6 (p5 2.5) at +-1 px but only 1.75 at +-3 px, where five points
+#: cannot tell them from planar: refusing below 1.3 refused 27 % of those healthy tasks, so
+#: the refusal needs a residual below the noise (benchmarks/README.md, "degeneracy.py").
+PLANAR_RATIO = 1.0
+NEAR_PLANAR_RATIO = 2.0
 #: A planar gripper with fewer extra poses than this gets a warning: each pose of a plane
 #: adds two constraints on the upgrade, as in planar camera calibration (Zhang 2000).
 PLANAR_MIN_EXTRA_POSES = 3
