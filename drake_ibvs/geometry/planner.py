@@ -61,7 +61,9 @@ class PlanResult:
             points through H^-1), pixels.
         epipolar_rms_px: RMS symmetric epipolar distance of F's correspondences, pixels.
         kind: "general", "pure_rotation" or "pure_translation".
-        warnings: e.g. the pure-rotation fall-back to the screw path.
+        warnings: what the plan should be trusted for, e.g. the pure-rotation fall-back to
+            the screw path, a nearly planar gripper, a flat F, an epipole inside the
+            gripper's image, a turn near 180 deg (:mod:`~drake_ibvs.geometry.degeneracy`).
     """
 
     views: np.ndarray
