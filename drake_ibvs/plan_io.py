@@ -89,12 +89,23 @@ def plan_document(result: PlanResult) -> dict[str, Any]:
             "right": result.knot_points[:, 1].tolist(),
         },
         "rotation_angle_deg": float(np.rad2deg(result.rotation_angle)),
+        "rotation_angle_sd_deg": _finite_or_none(np.rad2deg(result.rotation_angle_sd)),
+        "view_sd_px": [_finite_or_none(v) for v in result.view_sd_px],
         "eigenvalues": np.column_stack([eigenvalues.real, eigenvalues.imag]).tolist(),
         "fundamental_matrix": result.F.tolist(),
         "projective_motion": result.H.tolist(),
         "method": result.method,
         "reprojection_rms_px": float(result.reprojection_rms_px),
+        "epipolar_rms_px": float(result.epipolar_rms_px),
+        "kind": result.kind,
+        "warnings": list(result.warnings),
     }
+
+
+def _finite_or_none(value: float) -> float | None:
+    """A JSON number, or null where the method gives no value (NaN)."""
+    value = float(value)
+    return value if np.isfinite(value) else None
 
 
 def plan_from_file(path: str | Path) -> tuple[PlanResult, dict[str, Any]]:

@@ -25,9 +25,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         Path(args.output).write_text(text + "\n")
     views, _, points, _ = result.views.shape
+    angle, sd = np.rad2deg([result.rotation_angle, result.rotation_angle_sd])
     print(
         f"planned {views - 1} steps of {points} points with {result.method!r}: rotation "
-        f"{np.rad2deg(result.rotation_angle):.1f} deg ({result.kind}), motion RMS "
+        f"{angle:.1f} +- {sd:.1f} deg ({result.kind}), motion RMS "
         f"{result.reprojection_rms_px:.3f} px, epipolar RMS {result.epipolar_rms_px:.3f} px",
         file=sys.stderr,
     )

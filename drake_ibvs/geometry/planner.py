@@ -3,15 +3,18 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+import cv2
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
+from drake_ibvs.geometry.degeneracy import check_half_turn, input_degeneracy_warnings
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
+from drake_ibvs.geometry.image_shift import image_shift
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
-from drake_ibvs.geometry.reconstruction import reconstruct
+from drake_ibvs.geometry.reconstruction import Reconstruction, reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
 from drake_ibvs.geometry.uncertainty import uncertainty_warning
 from drake_ibvs.geometry.validation import (
@@ -30,6 +33,12 @@ ESTIMATORS: dict[str, Estimator] = {
     "bundle": estimate_bundle,
 }
 DEFAULT_METHOD = "bundle"
+#: The motion is estimated from at most this many gripper points, spread over the images
+#: (:func:`_spread_subset`): the bundle adjustment's dense normal equations grow with the cube
+#: of the point count (200 points took minutes), and a dozen well-spread points fix the
+#: 15 degrees of freedom of H about as well. Every point is still triangulated, enters F and
+#: is synthesised.
+MAX_MOTION_POINTS = 12
 
 
 def register_estimator(name: str, estimator: Estimator) -> None:
@@ -53,11 +62,15 @@ class PlanResult:
             points through H^-1), pixels.
         epipolar_rms_px: RMS symmetric epipolar distance of F's correspondences, pixels.
         kind: "general", "pure_rotation" or "pure_translation".
-        warnings: e.g. the pure-rotation fall-back to the screw path.
+        warnings: what the plan should be trusted for, e.g. the pure-rotation fall-back to
+            the screw path, a nearly planar gripper, a flat F, an epipole inside the
+            gripper's image, a turn near 180 deg (:mod:`~drake_ibvs.geometry.degeneracy`),
+            a large uncertainty (:mod:`~drake_ibvs.geometry.uncertainty`).
         rotation_angle_sd: standard deviation of rotation_angle (rad) from the covariance
             of the fit (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
         view_sd_px: `(views + 1,)` per view, the largest standard deviation (px) of a point's
-            position in either image; NaN if the method has none.
+            position in either image, over the points the motion was fitted to; NaN if the
+            method has none.
     """
 
     views: np.ndarray
@@ -149,39 +162,23 @@ def plan_trajectory(
         raise DrakeIbvsError(f"unknown method {method!r}; choose one of {sorted(ESTIMATORS)}")
 
     images = np.stack([initial, goal, *extra])
-    recon = reconstruct(images, calibration)
-    check_not_coplanar(initial, "initial", recon.epipolar_rms_px)
-    check_not_coplanar(goal, "goal", recon.epipolar_rms_px)
-    estimate = ESTIMATORS[method](recon)
-    screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
-    warnings = list(estimate.warnings)
-    if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
-        warnings.append(
-            "the motion is a pure rotation, which does not fix the plane at infinity: the "
-            "views follow the screw (every point on its arc about the rotation axis) instead "
-            "of a straight knot-point path; give extra_poses to plan the straight path"
+    try:
+        result = _plan(images, calibration, method, knot_index)
+        synthesized = result.synthesize(np.arange(views + 1) / views)
+    except (cv2.error, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as error:
+        raise DrakeIbvsError(
+            f"the planner's numerics failed on these pixels ({type(error).__name__}: "
+            f"{str(error).strip().splitlines()[-1]}); check the correspondences and that the "
+            "coordinates are pixels of a sensible size"
+        ) from None
+    if not np.all(np.isfinite(synthesized)):
+        raise DrakeIbvsError(
+            "the planned views are not finite: the estimated motion sends the gripper "
+            "through the plane at infinity; check the correspondences or give extra_poses"
         )
-    kind = "pure_rotation" if screw.plane_at_infinity is None else screw.kind
-    result = PlanResult(
-        views=np.empty(0),
-        knot_points=np.empty(0),
-        rotation_angle=screw.theta,
-        eigenvalues=screw.eigenvalues,
-        F=recon.F,
-        H=recon.frame.T @ estimate.H @ recon.frame,
-        method=method,
-        reprojection_rms_px=_motion_reprojection_rms(estimate, images),
-        epipolar_rms_px=recon.epipolar_rms_px,
-        kind=kind,
-        knot_index=knot_index,
-        warnings=tuple(warnings),
-        _screw=screw,
-        _estimate=estimate,
-    )
-    synthesized = result.synthesize(np.arange(views + 1) / views)
     object.__setattr__(result, "views", synthesized)
     object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
-    _attach_uncertainty(result, estimate, np.arange(views + 1) / views)
+    _attach_uncertainty(result, result._estimate, np.arange(views + 1) / views)
     return result
 
 
@@ -196,3 +193,92 @@ def _attach_uncertainty(result: PlanResult, estimate: MotionEstimate, fractions)
     warning = uncertainty_warning(spread)
     if warning:
         object.__setattr__(result, "warnings", result.warnings + (warning,))
+
+
+def _spread_subset(images: np.ndarray, first: int, count: int) -> np.ndarray:
+    """Indices of `count` gripper points spread over `(J, 2, M, 2)` images, `first` first.
+
+    Farthest-point sampling on each point's pixels in every view: each next point is the
+    one farthest from those chosen. Sorted, so the order of the points is kept.
+    """
+    features = np.moveaxis(images, 2, 0).reshape(images.shape[2], -1)  # (M, J * 4)
+    chosen = [first]
+    distance = np.linalg.norm(features - features[first], axis=1)
+    while len(chosen) < count:
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(features - features[chosen[-1]], axis=1))
+    return np.sort(chosen)
+
+
+def _estimate_from_subset(recon: Reconstruction, method: str, knot_index: int) -> MotionEstimate:
+    """The estimator's motion from at most :data:`MAX_MOTION_POINTS` gripper points.
+
+    The other points keep their triangulation (the same frame and cameras), so the views
+    of all of them can be synthesised.
+    """
+    num_points = recon.poses.shape[1]
+    if num_points <= MAX_MOTION_POINTS:
+        return ESTIMATORS[method](recon)
+    subset = _spread_subset(recon.images, knot_index, MAX_MOTION_POINTS)
+    estimate = ESTIMATORS[method](
+        replace(recon, poses=recon.poses[:, subset], images=recon.images[:, :, subset])
+    )
+    points, goal_points = recon.poses[0].copy(), recon.poses[1].copy()
+    points[subset], goal_points[subset] = estimate.points, estimate.goal_points
+    uncertainty = estimate.uncertainty
+    if uncertainty is not None:  # its knot index counts the subset's points
+
+        def uncertainty(fractions, knot, inner=estimate.uncertainty):
+            return inner(fractions, int(np.searchsorted(subset, knot)))
+
+    return replace(estimate, points=points, goal_points=goal_points, uncertainty=uncertainty)
+
+
+def _plan(
+    images: np.ndarray, calibration: np.ndarray | None, method: str, knot_index: int
+) -> PlanResult:
+    """The plan of `(J, 2, M, 2)` validated pixels, without its views."""
+    shift = image_shift(images, calibration)
+    if shift is None:
+        recon = reconstruct(images, calibration)
+    else:
+        recon = reconstruct(
+            shift.shift(images), None if calibration is None else shift.shift(calibration)
+        )
+    epipolar_rms_px = recon.epipolar_rms_px * (1.0 if shift is None else shift.unit)
+    check_not_coplanar(images[0], "initial", epipolar_rms_px)
+    check_not_coplanar(images[1], "goal", epipolar_rms_px)
+    warnings = input_degeneracy_warnings(recon)
+    estimate = _estimate_from_subset(recon, method, knot_index)
+    screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
+    warnings += estimate.warnings
+    warnings += check_half_turn(screw.theta, screw.kind, recon)
+    if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
+        warnings.append(
+            "the motion is a pure rotation, which does not fix the plane at infinity: the "
+            "views follow the screw (every point on its arc about the rotation axis) instead "
+            "of a straight knot-point path; give extra_poses to plan the straight path"
+        )
+    kind = "pure_rotation" if screw.plane_at_infinity is None else screw.kind
+    F, H = recon.F, recon.frame.T @ estimate.H @ recon.frame
+    if shift is not None:  # (the uncertainty is in the shifted frame's units: left out)
+        estimate = replace(
+            estimate, cameras=shift.cameras(*estimate.cameras), uncertainty=None
+        )
+        F, H = shift.fundamental(F), shift.motion(H, F)
+    return PlanResult(
+        views=np.empty(0),
+        knot_points=np.empty(0),
+        rotation_angle=screw.theta,
+        eigenvalues=screw.eigenvalues,
+        F=F,
+        H=H,
+        method=method,
+        reprojection_rms_px=_motion_reprojection_rms(estimate, images),
+        epipolar_rms_px=epipolar_rms_px,
+        kind=kind,
+        knot_index=knot_index,
+        warnings=tuple(warnings),
+        _screw=screw,
+        _estimate=estimate,
+    )
