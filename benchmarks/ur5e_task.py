@@ -16,10 +16,14 @@ Drake loop:
   dt = 0.1 s, with the features of the current q (``delay 0``, the classic law) and with
   those of the previous camera period (``delay 1``, as the sampled loop of the Drake diagram
   sees them); the first time an LED leaves an image, and the smallest margin;
+* the smallest distance between two LED centres in either image along the path and at the
+  exploration poses (an LED sphere is ~5 px in radius: centres closer than ~11 px hide part
+  of one LED behind the other and pull its rendered centroid off);
 * with ``--render``: the arm and the gripper rendered by ``RenderEngineVtk`` with the two
-  cameras at the initial pose, the goal and three poses of the straight path, the LEDs
-  extracted as the diagram's rendered features are, and compared with their projections
-  (which LEDs are found, how far each centroid is from the projected centre).
+  cameras at eleven poses of the straight path (the initial pose, every tenth of the path,
+  the goal) and at the twelve exploration poses, the LEDs extracted as the diagram's
+  rendered features are, and compared with their projections (which LEDs are found, how far
+  each centroid is from the projected centre).
 
 Writes ``benchmarks/results/ur5e_task.json``::
 
@@ -64,6 +68,20 @@ def margin_px(cameras: CameraRig, points_W: np.ndarray) -> float:
         return -np.inf
     size = np.array([[c.width, c.height] for c in cameras.cameras], float)[:, None, :]
     return float(np.min(np.minimum(uv + 0.5, size - 0.5 - uv)))
+
+
+def min_separation_px(cameras: CameraRig, leds_W: np.ndarray) -> float:
+    """Smallest distance (px) between two LED centres in one image, over poses (..., M, 3)."""
+    leds_W = np.asarray(leds_W).reshape(-1, len(LED_POSITIONS_GRIPPER), 3)
+    uv = np.array([cameras.project(leds)[0] for leds in leds_W])  # (K, N, M, 2)
+    distance = np.linalg.norm(uv[..., :, None, :] - uv[..., None, :, :], axis=-1)
+    upper = np.triu_indices(leds_W.shape[1], 1)
+    return float(distance[..., upper[0], upper[1]].min())
+
+
+def exploration_poses(q0: np.ndarray) -> list[np.ndarray]:
+    """The twelve exploration poses: each joint out by +-0.1 rad from q0."""
+    return [q0 + sign * EXPLORATION_RAD * e for e in np.eye(6) for sign in (1, -1)]
 
 
 def features(cameras: CameraRig, q: np.ndarray) -> np.ndarray:
@@ -158,7 +176,7 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
     path_leds = (
         np.einsum("kij,mj->kmi", poses[:, :3, :3], LED_POSITIONS_GRIPPER) + poses[:, None, :3, 3]
     )
-    exploration = [q0 + sign * EXPLORATION_RAD * e for e in np.eye(6) for sign in (1, -1)]
+    exploration = np.array([led_positions_from_q(q, UR5E) for q in exploration_poses(q0)])
     manipulability = [
         np.sqrt(abs(np.linalg.det(geometric_jacobian(q) @ geometric_jacobian(q).T))) for q in qs
     ]
@@ -175,9 +193,11 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
             "initial": margin_px(cameras, leds0),
             "goal": margin_px(cameras, leds1),
             "straight_path": margin_px(cameras, path_leds),
-            "exploration": margin_px(
-                cameras, np.array([led_positions_from_q(q, UR5E) for q in exploration])
-            ),
+            "exploration": margin_px(cameras, exploration),
+        },
+        "min_led_separation_px": {
+            "straight_path": min_separation_px(cameras, path_leds),
+            "exploration": min_separation_px(cameras, exploration),
         },
         "path_steps": path_steps,
         "path_ik_matches_goal_rad": float(np.abs(qs[-1] - q1).max()),
@@ -192,8 +212,8 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
     }
 
 
-def render_check(fractions=(0.0, 0.25, 0.5, 0.75, 1.0), path_steps: int = 60) -> list[dict]:
-    """Rendered LEDs vs their projections at poses of the straight path (module docstring)."""
+def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
+    """Rendered LEDs vs their projections along the path and at the exploration poses."""
     from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
@@ -221,9 +241,14 @@ def render_check(fractions=(0.0, 0.25, 0.5, 0.75, 1.0), path_steps: int = 60) ->
     plant_context = plant.GetMyMutableContextFromRoot(context)
     extractor = StereoFeatureExtractor(LED_COLORS, PERIOD)
     _, qs = screw_path(UR5E_INITIAL_Q, UR5E_GOAL_Q, path_steps)
+    fractions = np.linspace(0.0, 1.0, path_poses)
+    poses = [(f"path {f:.2f}", qs[int(round(f * path_steps))]) for f in fractions]
+    poses += [
+        (f"exploration q{i // 2 + 1} {'+-'[i % 2]}0.1", q)
+        for i, q in enumerate(exploration_poses(UR5E_INITIAL_Q))
+    ]
     rows = []
-    for fraction in fractions:
-        q = qs[int(round(fraction * path_steps))]
+    for pose, q in poses:
         plant.SetPositions(plant_context, robot.arm, q)
         images = [
             s.color_image_output_port().Eval(s.GetMyContextFromRoot(context)).data for s in sensors
@@ -234,7 +259,7 @@ def render_check(fractions=(0.0, 0.25, 0.5, 0.75, 1.0), path_steps: int = 60) ->
         seen = seen.astype(bool)
         rows.append(
             {
-                "path_fraction": fraction,
+                "pose": pose,
                 "leds_found": int(seen.sum()),
                 "leds_missing": [
                     f"{('left', 'right')[i // 5]} led{i % 5}" for i in np.flatnonzero(~seen)
@@ -251,12 +276,20 @@ def main() -> None:
     parser.add_argument(
         "--render",
         action="store_true",
-        help="also render the LEDs at five poses of the path (RenderEngineVtk)",
+        help="also render the LEDs along the path and at the exploration poses (RenderEngineVtk)",
     )
     args = parser.parse_args()
     result = measure()
     if args.render:
-        result["rendered"] = render_check()
+        rows = render_check()
+        result["rendered"] = rows
+        result["rendered_summary"] = {
+            "poses": len(rows),
+            "poses_with_every_led_found": sum(row["leds_found"] == 10 for row in rows),
+            "max_centroid_error_px": max(
+                row["max_centroid_error_px"] for row in rows if row["leds_found"]
+            ),
+        }
     print(json.dumps(result, indent=1))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")
