@@ -1,4 +1,4 @@
-"""Controllers compared on many tasks: drake_ibvs.diagram.compare and ``drake-ibvs compare``."""
+"""Controllers compared on many tasks: drake_ibvs.batch and ``drake-ibvs compare``."""
 
 import json
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from drake_ibvs import cli
-from drake_ibvs.diagram import compare as cmp
+from drake_ibvs import batch as cmp
 from drake_ibvs.diagram.scenario import dump_scenario
 from drake_ibvs.diagram.tasks import load_task, task_names
 from drake_ibvs.errors import DrakeIbvsError
