@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from drake_ibvs import cli
 from drake_ibvs import batch as cmp
+from drake_ibvs import cli
 from drake_ibvs.diagram.scenario import dump_scenario
 from drake_ibvs.diagram.tasks import load_task, task_names
 from drake_ibvs.errors import DrakeIbvsError
