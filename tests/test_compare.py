@@ -233,6 +233,7 @@ def test_command_prints_the_tally_and_writes_json(tmp_path, capsys):
         "joint_error.png",
         "outcomes.png",
         "path_deviation.png",
+        "runs.jsonl",
         "tool_error.png",
     ]
     out = capsys.readouterr().out

@@ -174,9 +174,12 @@ def run_in_processes(work: Work, on_row: OnRow, jobs: int) -> None:
                 if row is None:
                     row = failed_row(spec, WORKER_DIED, worker_exit=worker.death())
                     worker.stop()
-                    workers[workers.index(worker)] = worker = _Worker(context)
+                    workers.remove(worker)
+                    if pending:  # a fresh worker for the rest
+                        workers.append(worker := _Worker(context))
                 on_row(row)
-                workers[workers.index(worker)] = feed(worker)
+                if worker in workers:
+                    workers[workers.index(worker)] = feed(worker)
     finally:
         for worker in workers:
             worker.stop()
@@ -222,8 +225,8 @@ def run_on_dask(work: Work, on_row: OnRow, scheduler: str, jobs: int) -> None:
                 )
             client = stack.enter_context(distributed.Client(cluster))
         else:
-            try:
-                client = stack.enter_context(distributed.Client(scheduler, timeout="20s"))
+            try:  # waits up to distributed.comm.timeouts.connect (Dask's config; 30 s)
+                client = stack.enter_context(distributed.Client(scheduler))
             except (OSError, TimeoutError, ValueError) as error:
                 raise DrakeIbvsError(
                     f"cannot reach the Dask scheduler at {scheduler!r}: {error}"
