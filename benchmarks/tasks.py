@@ -33,7 +33,7 @@ from importlib.metadata import version  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
-from drake_ibvs.diagram.compare import CONTROLLERS, compare, format_table, summarize  # noqa: E402
+from drake_ibvs.batch import CONTROLLERS, compare, format_table, summarize  # noqa: E402
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "tasks.json"
 

@@ -8,7 +8,7 @@ resumed; :func:`summarize` and :func:`format_table` tally the runs
 (:mod:`~drake_ibvs.batch.report`).
 """
 
-from drake_ibvs.batch.compare import ComparisonInterrupted, compare, plan_runs
+from drake_ibvs.batch.comparison import ComparisonInterrupted, compare, plan_runs
 from drake_ibvs.batch.executors import WORKER_DIED
 from drake_ibvs.batch.report import write_report
 from drake_ibvs.batch.run_log import RUNS_FILE, RunLog

@@ -29,6 +29,7 @@ import multiprocessing.connection
 import os
 import signal
 import sys
+import threading
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
@@ -56,6 +57,9 @@ def run_here(work: Work, on_row: OnRow) -> None:
 @contextlib.contextmanager
 def _children_ignore_sigint() -> Iterator[None]:
     """Processes started in here inherit an ignored SIGINT (it survives ``exec``)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield  # only the main thread handles signals; the workers ignore SIGINT themselves
+        return
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
