@@ -112,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                 contents[(name, repeat)] = _without_wall_time(directory / "runs.jsonl")
                 print(
                     f"{name:13} repeat {repeat}: command {total:6.1f} s, compare "
-                    f"{inner['compare_s']:6.1f} s ({60.0 * runs / total:5.1f} runs/min)",
+                    f"{inner['compare_s']:6.1f} s ({60.0 * runs / inner['compare_s']:5.1f} "
+                    "runs/min)",
                     file=sys.stderr,
                     flush=True,
                 )

@@ -114,9 +114,10 @@ def test_a_killed_worker_is_one_failed_run_and_the_rest_go_on(tmp_path, executor
     assert out.splitlines()[2].split()[:5] == [CONTROLLER, "0/4", "0/4", "0/4", "1"]
 
 
-def test_ctrl_c_stops_cleanly_and_resume_finishes(tmp_path):
+@pytest.mark.parametrize("executor", [["--jobs", "2"], ["--scheduler", "local", "--jobs", "2"]])
+def test_ctrl_c_stops_cleanly_and_resume_finishes(tmp_path, executor):
     pidfile = tmp_path / "held.pid"
-    with _swept(_start(tmp_path, "--jobs", "2", hold="random-1", pidfile=pidfile)) as process:
+    with _swept(_start(tmp_path, *executor, hold="random-1", pidfile=pidfile)) as process:
         _wait_for(pidfile)
         while len(_runs(tmp_path)) < 1:  # another run done meanwhile
             time.sleep(0.1)

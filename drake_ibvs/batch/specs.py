@@ -131,16 +131,19 @@ def row_key(row: dict[str, Any]) -> tuple[str, int, str]:
     return (row["task"], row["seed"], row["controller"])
 
 
-def failed_row(spec: RunSpec, error: str, **extra: Any) -> dict[str, Any]:
-    """The row of a run that ended without a summary (``error``: why)."""
+def _row_head(spec: RunSpec) -> dict[str, Any]:
+    """A row's first entries: the run's key and its fingerprint (``options``)."""
     return {
         "task": spec.task,
         "seed": spec.seed,
         "controller": spec.controller,
         "options": spec.fingerprint(),
-        "error": error,
-        **extra,
     }
+
+
+def failed_row(spec: RunSpec, error: str, **extra: Any) -> dict[str, Any]:
+    """The row of a run that ended without a summary (``error``: why)."""
+    return _row_head(spec) | {"error": error, **extra}
 
 
 def run_one(spec: RunSpec, scenario: Scenario | None = None) -> dict[str, Any]:
@@ -173,8 +176,7 @@ def run_one(spec: RunSpec, scenario: Scenario | None = None) -> dict[str, Any]:
     except Exception as error:  # noqa: BLE001 - a failed run is a result, with its reason
         message = str(error) if isinstance(error, DrakeIbvsError) else repr(error)
         return failed_row(spec, message)
-    row = failed_row(spec, "")
-    del row["error"]
+    row = _row_head(spec)
     row["summary"] = summary.to_dict()
     row.update({key: summary.details.get(key) for key in DETAILS})
     return row
