@@ -96,3 +96,9 @@ def test_command_refuses_to_overwrite_runs_without_resume(tmp_path, capsys):
     assert cli.main([*argv, "--resume", "--duration", "1"]) == 2
     err = capsys.readouterr().err
     assert "was run with other options: --duration was 2.0 (random-0 seed 0" in err
+
+
+def test_a_file_that_cannot_be_written_is_a_clear_error(tmp_path):
+    log = RunLog(tmp_path / "gone" / "runs.jsonl")
+    with pytest.raises(DrakeIbvsError, match="cannot write .*--resume goes on"):
+        log.append(failed_row(SPECS[0], "x"))

@@ -12,6 +12,13 @@ from drake_ibvs.diagram.tasks import load_task, task_names
 from drake_ibvs.errors import DrakeIbvsError
 
 
+def test_the_old_module_names_the_same_functions():
+    from drake_ibvs.diagram import compare as old
+
+    assert old.compare is cmp.compare and old.summarize is cmp.summarize
+    assert old.CONTROLLERS == cmp.CONTROLLERS and old.RunSpec is cmp.RunSpec
+
+
 def test_parse_controller():
     assert cmp.parse_controller("planned+broyden") == ("planned", "broyden")
     assert cmp.parse_controller("direct+true-desired") == ("direct", "true-desired")

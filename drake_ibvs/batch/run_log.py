@@ -109,12 +109,19 @@ class RunLog:
         """Append one run as one line, and flush it to disk."""
         line = (json.dumps(row) + "\n").encode()
         with _interrupts_deferred():
-            if self._fd is None:
-                self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-            written = os.write(self._fd, line)
-            while written < len(line):  # a short write (a full disk); finish or fail loudly
-                written += os.write(self._fd, line[written:])
-            os.fsync(self._fd)
+            try:
+                if self._fd is None:
+                    flags = os.O_WRONLY | os.O_APPEND | os.O_CREAT
+                    self._fd = os.open(self.path, flags, 0o644)
+                written = os.write(self._fd, line)
+                while written < len(line):  # a short write (a full disk): finish or fail
+                    written += os.write(self._fd, line[written:])
+                os.fsync(self._fd)
+            except OSError as error:
+                raise DrakeIbvsError(
+                    f"cannot write {self.path}: {error}; the runs recorded so far are kept, "
+                    "--resume goes on from them."
+                ) from error
 
     def rewrite(self, rows: Iterable[dict[str, Any]]) -> None:
         """Replace the file by ``rows``, atomically (a crash leaves the old file or the new)."""

@@ -153,7 +153,8 @@ def _run(args: argparse.Namespace) -> int:
         )
     if args.resume and args.output_dir is None:
         raise DrakeIbvsError(f"--resume needs the --output-dir that holds {RUNS_FILE}.")
-    tasks = task_names(args.tasks)
+    tasks = list(dict.fromkeys(task_names(args.tasks)))  # each task, controller once
+    args.controllers = list(dict.fromkeys(args.controllers))
     for option, path in (("--json", args.json), ("--output-dir", args.output_dir)):
         if path is None:  # a bad path fails now, not after the runs
             continue
