@@ -206,12 +206,14 @@ def run_on_dask(work: Work, on_row: OnRow, scheduler: str, jobs: int) -> None:
     with contextlib.ExitStack() as stack:
         if scheduler == "local":
             # One death is one failed run: no retry, and one run per worker at a time (so a
-            # dead worker takes no queued run down with it).
+            # dead worker takes no queued run down with it). No statistical profiler: its
+            # stack sampling every 10 ms slows these Python-heavy runs by about a third.
             stack.enter_context(
                 dask.config.set(
                     {
                         "distributed.scheduler.allowed-failures": 0,
                         "distributed.scheduler.worker-saturation": 1.0,
+                        "distributed.worker.profile.enabled": False,
                     }
                 )
             )
