@@ -1,12 +1,12 @@
-"""Controllers compared on many tasks: drake_ibvs.diagram.compare and ``drake-ibvs compare``."""
+"""Controllers compared on many tasks: drake_ibvs.batch and ``drake-ibvs compare``."""
 
 import json
 
 import numpy as np
 import pytest
 
+from drake_ibvs import batch as cmp
 from drake_ibvs import cli
-from drake_ibvs.diagram import compare as cmp
 from drake_ibvs.diagram.scenario import dump_scenario
 from drake_ibvs.diagram.tasks import load_task, task_names
 from drake_ibvs.errors import DrakeIbvsError
@@ -233,6 +233,7 @@ def test_command_prints_the_tally_and_writes_json(tmp_path, capsys):
         "joint_error.png",
         "outcomes.png",
         "path_deviation.png",
+        "runs.jsonl",
         "tool_error.png",
     ]
     out = capsys.readouterr().out

@@ -7,7 +7,7 @@ One ``plot_*`` function per quantity; each writes one PNG and returns its path:
   paper's Fig. 7 and 8);
 * :func:`plot_image_error`: the RMS image error |s - s_goal| over time (the paper's Fig. 9);
 * :func:`plot_joint_errors`: q - q_goal over time;
-* :func:`plot_outcomes`: per controller, how its runs ended (``drake_ibvs.diagram.compare``);
+* :func:`plot_outcomes`: per controller, how its runs ended (``drake_ibvs.batch``);
 * :func:`plot_error_distribution`: per controller, one final error over its runs that converged
   in view.
 """
@@ -194,7 +194,7 @@ def plot_outcomes(path: str | Path, summary: Sequence[dict], title: str = "") ->
 
     Args:
         path: output PNG.
-        summary: the tally of :func:`drake_ibvs.diagram.compare.summarize` (one dict per
+        summary: the tally of :func:`drake_ibvs.batch.summarize` (one dict per
             controller with ``runs``, ``converged_in_view``, ``fov_exit`` and ``errors``).
         title: axes title.
     """
