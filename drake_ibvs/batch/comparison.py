@@ -21,8 +21,8 @@ from tqdm import tqdm
 from drake_ibvs.batch import executors
 from drake_ibvs.batch.run_log import RunLog
 from drake_ibvs.batch.specs import RunSpec, parse_controller, row_key, scenario_digest
-from drake_ibvs.diagram.scenario import FEATURE_SOURCES, RENDERERS
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.station.config import FEATURE_SOURCES, RENDERERS
 
 __all__ = ["ComparisonInterrupted", "compare", "plan_runs"]
 
