@@ -46,7 +46,7 @@ FAULTS: dict[tuple[str, str], dict[str, Any] | None] = {
     ("estimator_reset", "once"): {"kind": "estimator_reset"},
     ("estimator_reset", "twice"): "twice",
 }
-#: The issue's acceptance cells for planned + broyden: the smallest share that must converge.
+#: The acceptance cells for planned + broyden: the smallest share that must converge.
 TARGETS = {
     ("dropout", "2 LEDs 1 s"): 0.95,
     ("outlier", "40 px 0.5 s"): 0.95,

@@ -48,7 +48,7 @@ DEFAULT_METHODS = ("linear", "reprojection", "full", "bundle")
 DEFAULT_DATASETS = ("chessboard", "turntable")
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "real_data.json"
 DEFAULT_TURNTABLE = Path(__file__).resolve().parent / "data" / "dinosaur"
-#: Pairs of the chessboard that turn at least this much (the issue's 72 pairs).
+#: Pairs of the chessboard that turn at least this much (72 of the 78 pairs).
 MIN_ROTATION_DEG = 20.0
 #: A plan whose angle error exceeds this without a warning counts as a silent bad plan.
 BAD_ANGLE_DEG = 3.0
@@ -306,7 +306,7 @@ def default_method(planner: str) -> str:
 
 
 def evaluate_targets(rows: list[dict[str, Any]], default: str) -> list[dict[str, Any]]:
-    """The planner issue's real-data targets for the `default` method: PASS / FAIL / n/a."""
+    """The real-data targets for the `default` method: PASS / FAIL / n/a."""
     out: list[dict[str, Any]] = []
 
     def add(name: str, ok: bool | None, value: str) -> None:

@@ -1,4 +1,4 @@
-"""Closed-loop acceptance and speed of the Drake diagram (issue 3).
+"""Closed-loop acceptance and speed of the Drake diagram.
 
 Usage::
 
@@ -73,7 +73,7 @@ SERVOS: dict[str, dict[str, Any]] = {
         "max_joint_velocity": [float(v) for v in PUMA560_MAX_JOINT_VELOCITY],
     },
 }
-#: The issue's acceptance rows: planned + broyden and direct + true (J at the current q). The
+#: The acceptance rows: planned + broyden and direct + true (J at the current q). The
 #: other rows (planned + the scenario's rls, direct with the goal's J or the mean J) are
 #: measured and reported, not targets.
 TARGET_JACOBIANS = {"planned": ("broyden",), "direct": ("true",)}
@@ -237,7 +237,7 @@ def _group(row: dict) -> tuple[str, str | None, str]:
 
 
 def _targets(rows: list[dict]) -> list[dict]:
-    """PASS/FAIL of the issue's acceptance targets over the matrix rows (all runs must pass)."""
+    """PASS/FAIL of the acceptance targets over the matrix rows (all runs must pass)."""
     out = []
 
     def add(label: str, runs: list[dict], check) -> None:

@@ -99,7 +99,7 @@ def test_one_pair_is_measured_for_each_setting(bench) -> None:
     assert [(r["case"], r["extra_poses"]) for r in records] == [("11->13", 0), ("11->13", 6)]
     with_poses = records[1]
     assert with_poses["outcome"] in ("warned", "silent")
-    # six extra poses fix the board's motion: the acceptance bound
+    # six extra poses fix the board's motion: the acceptance bound
     assert with_poses["angle_error_deg"] < 3.0
     assert with_poses["view_error_px"] < 10.0
     rows = bench.summarise(records)
