@@ -58,3 +58,12 @@ def test_bad_seed_or_impossible_constraints_are_clear_errors() -> None:
         TaskSampling(path_samples=1)
     with pytest.raises(DrakeIbvsError, match="no task in 50 draws"):
         random_task(0, sampling=TaskSampling(min_distance_m=5.0, max_tries=50))
+
+
+def test_random_tasks_on_the_second_arm():
+    from drake_ibvs.diagram.tasks import load_task
+
+    task = load_task("random-2", robot="ur5e")
+    assert task.name == "ur5e-random-2" and task.robot == "ur5e"
+    assert task.cameras == load_task("ur5e-case1").cameras
+    assert task.initial_q != load_task("ur5e-case1").initial_q

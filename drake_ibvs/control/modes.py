@@ -10,6 +10,7 @@ from typing import Literal, get_args
 
 __all__ = [
     "ESTIMATOR_METHODS",
+    "JACOBIAN_POLICIES",
     "EXPLORATION_VIEW_USES",
     "JACOBIANS",
     "REFERENCES",
@@ -37,3 +38,5 @@ EXPLORATION_VIEW_USES: tuple[str, ...] = get_args(ExplorationViewUse)
 #: The ground-truth baselines and where each takes J (``TrueImageJacobian``'s ``at``): at the
 #: current q, at the goal held constant (conventional IBVS), or their mean.
 TRUE_JACOBIANS: dict[str, str] = {"true": "current", "true-desired": "desired", "true-mean": "mean"}
+#: Where ``TrueImageJacobian`` takes J.
+JACOBIAN_POLICIES: tuple[str, ...] = tuple(TRUE_JACOBIANS.values())

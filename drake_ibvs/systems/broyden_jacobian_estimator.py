@@ -86,12 +86,12 @@ from drake_ibvs.control.jacobian_update import (
     gate_innovations,
     rls_update_unchecked,
 )
+from drake_ibvs.control.modes import ESTIMATOR_METHODS
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["BroydenJacobianEstimator"]
 
-_METHODS = ("broyden", "rls")
 
 
 class BroydenJacobianEstimator(NoWitnessLeafSystem):
@@ -144,8 +144,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             raise DrakeIbvsError(f"num_points must be a positive integer, got {num_points}.")
         if int(num_joints) != num_joints or num_joints < 1:
             raise DrakeIbvsError(f"num_joints must be a positive integer, got {num_joints}.")
-        if method not in _METHODS:
-            raise DrakeIbvsError(f"method must be one of {_METHODS}, got {method!r}.")
+        if method not in ESTIMATOR_METHODS:
+            raise DrakeIbvsError(f"method must be one of {ESTIMATOR_METHODS}, got {method!r}.")
         if not 0.0 < forgetting <= 1.0:
             raise DrakeIbvsError(f"The forgetting factor must be in (0, 1], got {forgetting}.")
         if not (np.isfinite(period) and period > 0.0):

@@ -329,19 +329,9 @@ class IbvsController(NoWitnessLeafSystem):
         """(N,) joint velocity limits (rad/s), or None."""
         return None if self._limits is None else self._limits.copy()
 
-    def compute_command(self, context: Context) -> np.ndarray:
-        """The command the next update will hold, from ``context``'s time and inputs.
-
-        Returns:
-            (N,) joint velocity (rad/s).
-        """
-        t = context.get_time()
-        start = context.get_discrete_state(self._reexploration_index).GetAtIndex(0)
-        return self._command(context, t, self._reexploring_since(t, start))
-
     def _command(self, context: Context, t: float, since: float | None) -> np.ndarray:
-        """:meth:`compute_command`, given the time ``since`` the running re-exploration began
-        (None: none is running)."""
+        """The command the update holds at time t, given the time ``since`` the running
+        re-exploration began (None: none is running)."""
         if self._exploration is not None and self._exploration.is_exploring(t):
             return self._exploration.command(t)
         if since is not None:

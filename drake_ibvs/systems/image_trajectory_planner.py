@@ -52,6 +52,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, EventStatus, State
 
+from drake_ibvs.control.modes import EXPLORATION_VIEW_USES, REFERENCES
 from drake_ibvs.control.timing import (
     DEFAULT_MIN_DURATION,
     DEFAULT_PEAK_FEATURE_SPEED,
@@ -64,8 +65,6 @@ from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["ImageTrajectoryPlanner", "PlannerMemory"]
 
-_REFERENCES = ("planned", "direct")
-_EXPLORATION_USES = ("extra_poses", "calibration")
 #: Extra poses beyond the six most distinct exploration views cost planning time and, in the
 #: paper's scenarios, accuracy (benchmarks/README.md, "simulation.py"); the rest serve F.
 DEFAULT_MAX_EXTRA_POSES = 6
@@ -193,11 +192,11 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
             raise DrakeIbvsError(f"plan_time must be >= 0 (s), got {plan_time}.")
         if not (np.isfinite(period) and period > 0.0):
             raise DrakeIbvsError(f"The sample period must be > 0 (s), got {period}.")
-        if reference not in _REFERENCES:
-            raise DrakeIbvsError(f"reference must be one of {_REFERENCES}, got {reference!r}.")
-        if exploration_views_as not in _EXPLORATION_USES:
+        if reference not in REFERENCES:
+            raise DrakeIbvsError(f"reference must be one of {REFERENCES}, got {reference!r}.")
+        if exploration_views_as not in EXPLORATION_VIEW_USES:
             raise DrakeIbvsError(
-                f"exploration_views_as must be one of {_EXPLORATION_USES}, "
+                f"exploration_views_as must be one of {EXPLORATION_VIEW_USES}, "
                 f"got {exploration_views_as!r}."
             )
         if not (np.isfinite(min_view_separation_px) and min_view_separation_px >= 0.0):

@@ -43,13 +43,13 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import Frame, JacobianWrtVariable, ModelInstanceIndex
 from pydrake.systems.framework import BasicVector, Context
 
+from drake_ibvs.control.modes import JACOBIAN_POLICIES
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 from drake_ibvs.vision.pinhole import PinholeCamera
 
 __all__ = ["JACOBIAN_POLICIES", "TrueImageJacobian", "pinhole_projection_jacobian"]
 
-JACOBIAN_POLICIES = ("current", "desired", "mean")
 
 
 def pinhole_projection_jacobian(
