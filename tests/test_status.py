@@ -47,3 +47,8 @@ def test_each_status_with_its_reason(flags, changes, status, words):
 def test_ignored_image_bounds_do_not_end_the_run_as_fov_exit():
     result = _classify(_flags(), fov_exit=True, fov_exit_time=3.0, respect_image_bounds=False)
     assert result.status == "timeout"
+
+
+def test_a_run_that_converges_at_a_singularity_says_so():
+    result = _classify(_flags(singular=1.0), converged=True)
+    assert result.status == "converged" and "near-singular" in result.reason

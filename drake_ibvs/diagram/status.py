@@ -80,7 +80,13 @@ def classify(
     if plan_error is not None:
         return RunStatus("plan_failed", f"the planner failed at t = {sim_time:.1f} s: {plan_error}")
     if converged:
-        return RunStatus("converged", f"converged in view at t = {sim_time:.1f} s")
+        reason = f"converged in view at t = {sim_time:.1f} s"
+        if flags.since(flags.singular, True) is not None:
+            reason += (
+                ", at a near-singular Jacobian (the joints may differ from the goal's while "
+                "the image, and so the gripper pose, matches)"
+            )
+        return RunStatus("converged", reason)
     if fov_exit and respect_image_bounds:
         return RunStatus("fov_exit", f"a feature left the image at t = {fov_exit_time:.1f} s")
     if servo_start is None:
