@@ -59,3 +59,16 @@ def test_the_loop_recovers_from_a_short_fault(fault):
 def test_no_image_to_plan_from_is_a_status_not_a_traceback():
     run = _run([{"kind": "dropout", "start": 0.0, "duration": 2.0, "count": 1}], 3.0)
     assert run.status == "plan_failed" and "no complete stereo image" in run.reason
+
+
+def test_a_goal_at_the_wrist_singularity_is_reached_and_the_reason_says_how():
+    from drake_ibvs.diagram.scenario import load_scenario
+
+    case1 = load_scenario("paper-case1")
+    goal = list(case1.goal_q)
+    goal[4] = 0.0  # q5 = 0: joints 4 and 6 turn about one axis
+    run = simulate(case1.with_overrides({**BROYDEN, "goal_q": goal}))
+    assert run.status == "converged"
+    assert run.details["final_tool_position_error_mm"] < 10.0
+    # joints 4 and 6 trade off: the goal image is matched with other joint angles
+    assert run.final_joint_error_rad > 0.1 and "other joint angles" in run.reason

@@ -52,3 +52,9 @@ def test_ignored_image_bounds_do_not_end_the_run_as_fov_exit():
 def test_a_run_that_converges_at_a_singularity_says_so():
     result = _classify(_flags(singular=1.0), converged=True)
     assert result.status == "converged" and "near-singular" in result.reason
+
+
+def test_a_run_that_converges_with_other_joint_angles_says_so():
+    result = _classify(_flags(), converged=True, joint_error_rad=0.94)
+    assert result.status == "converged" and "0.94 rad from goal_q" in result.reason
+    assert "goal_q" not in _classify(_flags(), converged=True, joint_error_rad=0.01).reason

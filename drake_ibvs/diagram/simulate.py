@@ -157,6 +157,7 @@ def simulate(
         servo_start=logs.servo_start,
         flags=flags,
         plan_error=plan_error,
+        joint_error_rad=summary.final_joint_error_rad,
     )
     summary.status, summary.reason = result.status, result.reason
     summary.details = _details(handles, context, monitor, stopped, converged)

@@ -28,6 +28,8 @@ Status = Literal[
     "plan_failed",
 ]
 STATUSES: tuple[str, ...] = get_args(Status)
+#: A converged run whose joints end farther than this from goal_q (rad) says so.
+OTHER_JOINTS_RAD = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +77,7 @@ def classify(
     servo_start: float | None,
     flags: ServoFlags,
     plan_error: str | None = None,
+    joint_error_rad: float = 0.0,
 ) -> RunStatus:
     """The status and reason of a finished run (module docstring)."""
     if plan_error is not None:
@@ -85,6 +88,11 @@ def classify(
             reason += (
                 ", at a near-singular Jacobian (the joints may differ from the goal's while "
                 "the image, and so the gripper pose, matches)"
+            )
+        elif joint_error_rad > OTHER_JOINTS_RAD:
+            reason += (
+                f", with the joints {joint_error_rad:.2f} rad from goal_q: the arm matches the "
+                "goal image with other joint angles (a singular or redundant wrist)"
             )
         return RunStatus("converged", reason)
     if fov_exit and respect_image_bounds:
