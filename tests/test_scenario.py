@@ -88,13 +88,9 @@ def test_a_start_with_leds_out_of_view_is_refused_before_the_run():
 
 def test_a_goal_led_hidden_by_the_arm_is_called_occluded():
     from drake_ibvs.diagram.tasks import load_task
-    from drake_ibvs.station.arms import arm_named
-    from drake_ibvs.station.cameras import rig_cameras
+    from drake_ibvs.station import make_station
     from drake_ibvs.station.feature_source import goal_features
 
     task = load_task("random-3").with_overrides({"features": {"source": "rendered"}})
-    cameras = rig_cameras(task.robot, task.cameras)
     with pytest.raises(DrakeIbvsError, match="occluded"):
-        goal_features(
-            arm_named(task.robot), task.goal_q, cameras, task.features, task.camera_period
-        )
+        goal_features(make_station(task), task.goal_q, task.features, task.camera_period)

@@ -28,7 +28,6 @@ from drake_ibvs.diagram.meshcat_drawing import draw_cameras, draw_points
 from drake_ibvs.diagram.scenario import Scenario
 from drake_ibvs.diagram.visual_servo import VisualServo, make_visual_servo
 from drake_ibvs.station import Station, make_station
-from drake_ibvs.station.arms import arm_named
 from drake_ibvs.station.feature_source import check_initial_view, goal_features
 from drake_ibvs.station.robot import LED_COLORS, FramePositions
 from drake_ibvs.systems.fault_injector import FaultInjector
@@ -82,9 +81,8 @@ def build_diagram(
     sc = scenario.validate()
     builder = DiagramBuilder()
     station = builder.AddSystem(make_station(sc, meshcat))
-    arm = arm_named(sc.robot)
-    check_initial_view(arm, sc.initial_q, station.cameras, sc.name)
-    goal = goal_features(arm, sc.goal_q, station.cameras, sc.features, sc.camera_period, sc.name)
+    check_initial_view(station, sc.initial_q, sc.name)
+    goal = goal_features(station, sc.goal_q, sc.features, sc.camera_period, sc.name)
     servo = builder.AddSystem(make_visual_servo(sc, goal))
     out = {name: station.GetOutputPort(name) for name in _station_outputs(station)}
     if sc.faults:

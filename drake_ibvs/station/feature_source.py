@@ -120,12 +120,7 @@ def add_feature_source(
 
 
 def goal_features(
-    arm: Arm,
-    goal_q: np.ndarray,
-    cameras: tuple[PinholeCamera, PinholeCamera],
-    config: FeatureConfig,
-    period: float,
-    label: str = "",
+    station, goal_q: np.ndarray, config: FeatureConfig, period: float, label: str = ""
 ) -> np.ndarray:
     """The goal image (4M,), the task specification, from the true model at ``goal_q``.
 
@@ -133,50 +128,63 @@ def goal_features(
     rounding). Rendered features: the LEDs extracted from the images rendered at ``goal_q``
     (so that the goal and the measurements share the extractor's biases).
 
+    Args:
+        station: the :class:`~drake_ibvs.station.Station` (its plant, robot and cameras).
+
     Raises:
         DrakeIbvsError: an LED is not seen in both images at the goal pose.
     """
-    builder = DiagramBuilder()
-    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-    robot = add_robot(plant, arm)
-    plant.Finalize()
-    points = FramePositions(plant, robot).positions(goal_q, robot.led_frames)
-    projected, _ = stereo_measurement(
-        cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
-    )
+    projected = _projected(station, goal_q)
     s = projected
     if config.source == "rendered":
-        source, sensors = add_feature_source(
-            builder, plant, scene_graph, robot, cameras, config, period
-        )
-        diagram = builder.Build()
-        context = diagram.CreateDefaultContext()
-        plant.SetPositions(plant.GetMyMutableContextFromRoot(context), robot.arm, goal_q)
-        images = [
-            sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context)).data
-            for sensor in sensors
-        ]
-        s, _ = source.extract(*images)
+        s = _rendered(station.robot.arm_description, goal_q, station.cameras, config, period)
     _check_seen(s, projected, f"scenario {label!r}", "goal_q")
     return s
 
 
-def check_initial_view(
-    arm: Arm, initial_q: np.ndarray, cameras: tuple[PinholeCamera, PinholeCamera], label: str
-) -> None:
+def check_initial_view(station, initial_q: np.ndarray, label: str = "") -> None:
     """Refuse a task whose LEDs are not all inside both images at the start.
 
     Raises:
         DrakeIbvsError: naming the LEDs (left then right) outside an image at ``initial_q``.
     """
-    plant = MultibodyPlant(0.0)
-    robot = add_robot(plant, arm, add_workcell=False)
-    plant.Finalize()
-    points = FramePositions(plant, robot).positions(initial_q, robot.led_frames)
-    s, _ = stereo_measurement(
-        cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
-    )
+    s = _projected(station, initial_q)
     _check_seen(s, s, f"scenario {label!r}", "initial_q")
+
+
+def _projected(station, q: np.ndarray) -> np.ndarray:
+    """(4M,) exact projections of the LED centres at arm positions q (NaN outside an image)."""
+    points = FramePositions(station.plant, station.robot).positions(q, station.robot.led_frames)
+    s, _ = stereo_measurement(
+        station.cameras, points, 0.0, None, round_to_pixels=False, respect_bounds=True
+    )
+    return s
+
+
+def _rendered(
+    arm: Arm,
+    q: np.ndarray,
+    cameras: tuple[PinholeCamera, PinholeCamera],
+    config: FeatureConfig,
+    period: float,
+) -> np.ndarray:
+    """(4M,) the LEDs the extractor finds in images rendered at arm positions q."""
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    robot = add_robot(plant, arm)
+    plant.Finalize()
+    source, sensors = add_feature_source(
+        builder, plant, scene_graph, robot, cameras, config, period
+    )
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(context), robot.arm, q)
+    images = [
+        sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context)).data
+        for sensor in sensors
+    ]
+    s, _ = source.extract(*images)
+    return s
 
 
 def _check_seen(s: np.ndarray, projected: np.ndarray, where: str, pose: str) -> None:
