@@ -190,7 +190,7 @@ def test_nearly_planar_gripper_in_two_poses_gets_a_warning(tmp_path, capsys) -> 
 
 
 def test_planar_gripper_with_extra_poses_plans_and_with_one_gets_a_warning() -> None:
-    task = _flattened(random_task(np.random.default_rng(1), num_extra_poses=4), 0.0, 1)
+    task = _flattened(random_task(np.random.default_rng(1), num_extra_poses=8), 0.0, 1)
     result = plan_trajectory(**task.plan_arguments(0.3, np.random.default_rng(1)))
     assert not any("coplanar" in warning for warning in result.warnings)
     assert np.linalg.norm(result.views - task.true_views(6), axis=-1).mean() < 5.0

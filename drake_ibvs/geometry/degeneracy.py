@@ -111,8 +111,10 @@ def gripper_coplanarity(recon: Reconstruction) -> Coplanarity:
 PLANAR_RATIO = 1.0
 NEAR_PLANAR_RATIO = 2.0
 #: A planar gripper with fewer extra poses than this gets a warning: each pose of a plane
-#: adds two constraints on the upgrade, as in planar camera calibration (Zhang 2000).
-PLANAR_MIN_EXTRA_POSES = 3
+#: adds two constraints on the upgrade, as in planar camera calibration (Zhang 2000); on the
+#: real chessboard (six corners) 4 and 6 extra poses still left turns 16-34 deg off, 8 at
+#: most 3.8 deg (benchmarks/README.md, "degeneracy.py").
+PLANAR_MIN_EXTRA_POSES = 8
 
 
 def check_gripper_planarity(recon: Reconstruction) -> list[str]:
