@@ -1,4 +1,4 @@
-"""The walk-through notebook runs top to bottom (nbclient, a fresh kernel)."""
+"""The notebooks run top to bottom (nbclient, a fresh kernel) and show what they say."""
 
 from __future__ import annotations
 
@@ -12,18 +12,7 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
-def test_notebook_runs(path: Path, tmp_path: Path) -> None:
-    notebook = nbformat.read(path, as_version=4)
-    NotebookClient(
-        notebook,
-        timeout=300,
-        kernel_name="python3",
-        resources={"metadata": {"path": str(tmp_path)}},
-    ).execute()
-    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
-    assert not [o for o in outputs if o.output_type == "error"]
-    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+def _check_walkthrough(text: str) -> None:
     assert "'converged': True" in text
     # Section 4: plain IBVS leaves the image (Fig. 7a), the planned run does not; section 5:
     # with PUMA-like limits plain IBVS stays in view.
@@ -38,3 +27,36 @@ def test_notebook_runs(path: Path, tmp_path: Path) -> None:
     tally = next(line for line in lines if line.startswith("converged in view:"))
     counts = ast.literal_eval(tally.split(":", 1)[1].strip())
     assert counts["planned+broyden"] > counts["direct+true"]
+
+
+def _check_planner_on_your_images(text: str) -> None:
+    assert "refused: the gripper points are coplanar" in text
+    planned = [line for line in text.splitlines() if line.startswith("pose ")]
+    assert len(planned) == 3
+    largest = next(line for line in text.splitlines() if line.startswith("largest angle error"))
+    assert float(largest.split(":")[1].split()[0]) < 3.0  # deg, against OpenCV's calibration
+
+
+CHECKS = {
+    "walkthrough.ipynb": _check_walkthrough,
+    "planner_on_your_images.ipynb": _check_planner_on_your_images,
+}
+
+
+def test_every_notebook_has_its_checks() -> None:
+    assert sorted(CHECKS) == sorted(path.name for path in NOTEBOOKS)
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda path: path.name)
+def test_notebook_runs(path: Path, tmp_path: Path) -> None:
+    notebook = nbformat.read(path, as_version=4)
+    NotebookClient(
+        notebook,
+        timeout=300,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(tmp_path)}},
+    ).execute()
+    outputs = [o for cell in notebook.cells if cell.cell_type == "code" for o in cell.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
+    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    CHECKS[path.name](text)

@@ -7,7 +7,7 @@ OpenCV's stereo chessboard sample (`tests/data/stereo_chessboard_corners.json`, 
 9 x 6-corner board seen by a fixed rig): the truth is OpenCV's calibration of the rig from all
 its images (`cv2.calibrateCamera` per camera, then `cv2.stereoCalibrateExtended` with the
 intrinsics fixed), with its lens distortion. Six board corners are the gripper; pose i is the
-initial pose and pose j the goal. The intermediate poses follow DESIGN.md §2 (the knot point on
+initial pose and pose j the goal. The intermediate poses follow docs/design.md §2 (the knot point on
 the straight line, the rotation R^(k/n)) and are projected through the calibrated cameras with
 their distortion applied, since the measured pixels are distorted too.
 """
@@ -98,7 +98,7 @@ class CalibratedRig:
     def true_views(
         self, initial: int, goal: int, indices: np.ndarray, views: int, knot: int = 0
     ) -> np.ndarray:
-        """`(views + 1, 2, M, 2)` distorted pixels of the straight-path poses (DESIGN.md §2).
+        """`(views + 1, 2, M, 2)` distorted pixels of the straight-path poses (docs/design.md §2).
 
         X^(k) = R^(k/n) (X - G0) + G0 + (k/n)(Gn - G0), G the knot point `indices[knot]`.
         """
@@ -322,7 +322,7 @@ class TurntableWindow:
             object's intermediate turns, for use as extra poses.
         calibration: `(2, N, 2)` the other tracks seen in frames a and a+1.
         true_deg: the object's turn (deg) from the sequence's cameras.
-        true_views: `(views + 1, 2, M, 2)` the straight-path poses (DESIGN.md §2) projected by
+        true_views: `(views + 1, 2, M, 2)` the straight-path poses (docs/design.md §2) projected by
             cameras a and a+1.
         track_ids: `(M,)` the gripper's tracks.
     """
