@@ -68,18 +68,18 @@ def _faults(key: tuple[str, str]) -> list[dict[str, Any]]:
     return [{"start_fraction": 0.4, "cameras": "both", **fault}]
 
 
-def run_cell(args: tuple[str, str, tuple[str, str]]) -> dict[str, Any]:
-    """One run: (task, controller, fault key) -> its row."""
+def run_cell(args: tuple[str, str, tuple[str, str], float | None]) -> dict[str, Any]:
+    """One run: (task, controller, fault key, duration or None) -> its row."""
     from drake_ibvs.diagram.simulate import simulate
     from drake_ibvs.diagram.tasks import load_task
 
-    task, controller, key = args
+    task, controller, key, duration = args
     reference, jacobian = controller.split("+")
     overrides = {"planner": {"reference": reference}, "jacobian": jacobian, "faults": _faults(key)}
     row: dict[str, Any] = {"task": task, "controller": controller, "fault": key[0],
                            "severity": key[1]}  # fmt: skip
     try:
-        summary = simulate(load_task(task), overrides=overrides)
+        summary = simulate(load_task(task), overrides=overrides, duration=duration)
     except Exception as error:  # noqa: BLE001 - a failed run is a result
         row["error"] = f"{type(error).__name__}: {error}"
         return row
@@ -150,6 +150,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-paper", action="store_true", help="leave out the paper cases")
     parser.add_argument("--controllers", nargs="+", default=["planned+broyden", "direct+true"])
     parser.add_argument("--faults", nargs="+", default=sorted({k[0] for k in FAULTS}))
+    parser.add_argument("--severities", nargs="+", default=None, help="only these severities")
+    parser.add_argument(
+        "--duration", type=float, default=None, help="simulated time limit (s; the tasks' own)"
+    )
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
     args = parser.parse_args(argv)
@@ -157,7 +161,11 @@ def main(argv: list[str] | None = None) -> int:
         f"random-{i}" for i in range(args.tasks)
     ]
     keys = [key for key in FAULTS if key[0] in args.faults]
-    jobs = [(task, c, key) for key in keys for c in args.controllers for task in tasks]
+    if args.severities is not None:
+        keys = [key for key in keys if key[1] in args.severities]
+    jobs = [
+        (task, c, key, args.duration) for key in keys for c in args.controllers for task in tasks
+    ]
     wall = time.perf_counter()
     if args.jobs > 1:
         with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
@@ -170,6 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             "tasks": tasks,
             "controllers": args.controllers,
             "faults": [list(k) for k in keys],
+            "duration": args.duration,
         },
         "environment": {
             "python": platform.python_version(),
