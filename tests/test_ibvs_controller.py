@@ -15,6 +15,8 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ibvs.control import ExplorationSchedule, Reexploration
+from drake_ibvs.control.ibvs_law import PUMA560_MAX_JOINT_VELOCITY
+from drake_ibvs.diagram.servo_config import ControllerConfig
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 from drake_ibvs.systems.ibvs_controller import IbvsController
@@ -94,8 +96,26 @@ def test_ports_and_defaults():
         assert c.GetInputPort(name).size() == 4 * M
     assert c.GetInputPort("jacobian").size() == 4 * M * N
     assert c.GetOutputPort("joint_velocity_command").size() == N
-    assert c.gain * c.period < 1
-    np.testing.assert_array_equal(c.max_joint_velocity, [1, 1, 1, 2, 2, 2])
+    # The defaults are the scenarios' servo (ControllerConfig): 3.75 1/s falling to 2 at the
+    # goal, no velocity limits, at least 3 points per image.
+    config = ControllerConfig()
+    assert c.gain.far == config.gain and c.gain.at_goal == config.gain_at_goal
+    assert c.gain.far * c.period < 1
+    assert c.max_joint_velocity is None and config.max_joint_velocity is None
+
+
+#: What the unit tests were written for: a constant gain of 2 1/s, PUMA-like velocity limits,
+#: no point guard (each test states what it changes).
+PLAIN = {
+    "gain": 2.0,
+    "gain_at_goal": None,
+    "max_joint_velocity": PUMA560_MAX_JOINT_VELOCITY,
+    "min_points_per_camera": 0,
+}
+
+
+def _plain(**kwargs) -> IbvsController:
+    return IbvsController(M, **{**PLAIN, **kwargs})
 
 
 def error_ratios(controller: IbvsController, periods: int) -> np.ndarray:
@@ -112,13 +132,12 @@ def error_ratios(controller: IbvsController, periods: int) -> np.ndarray:
 
 @pytest.mark.parametrize("gain", [2.0, 5.0])
 def test_closed_loop_converges_at_the_rate_of_the_gain(gain):
-    controller = IbvsController(M, gain=gain, max_joint_velocity=None, damping=0.0)
+    controller = _plain(gain=gain, max_joint_velocity=None, damping=0.0)
     np.testing.assert_allclose(error_ratios(controller, 15), 1.0 - gain * T, rtol=1e-6)
 
 
 def test_scheduled_gain_is_high_far_from_the_goal_and_low_at_it():
-    controller = IbvsController(
-        M,
+    controller = _plain(
         gain=5.0,
         gain_at_goal=1.0,
         gain_error_scale_px=10.0,
@@ -137,7 +156,7 @@ def test_exploration_then_servo_with_estimated_jacobian():
     J_true = true_jacobian(1)
     q_star = Q0 + np.array([0.1, 0.2, -0.1, -0.2, 0.1, 0.3])
     schedule = ExplorationSchedule(amplitude_rad=0.1, period=T)
-    controller = IbvsController(M, exploration=schedule)
+    controller = _plain(exploration=schedule)
     estimator = BroydenJacobianEstimator(M, method="rls", initial_covariance=1e8)
     simulator, integrator = build_loop(
         controller, J_true, features(J_true, q_star), estimator=estimator
@@ -164,7 +183,7 @@ def test_ramp_tracking_with_and_without_feedforward(feedforward):
     s_end = features(J_true, Q0 + 10.0 * q_rate)
     reference = PiecewisePolynomial.FirstOrderHold([0.0, 10.0], np.column_stack([s_start, s_end]))
     gain = 2.0
-    controller = IbvsController(M, gain=gain, feedforward=feedforward, damping=0.0)
+    controller = _plain(gain=gain, feedforward=feedforward, damping=0.0)
     simulator, integrator = build_loop(controller, J_true, reference)
     simulator.AdvanceTo(8.0)
     lag = Q0 + 8.0 * q_rate - joint_positions(simulator, integrator)
@@ -176,7 +195,7 @@ def test_ramp_tracking_with_and_without_feedforward(feedforward):
 
 def test_nan_reference_gives_zero_command():
     J_true = true_jacobian(3)
-    c = IbvsController(M)
+    c = _plain()
     s = features(J_true, Q0)
     ref = s + 10.0
     ref[5] = np.nan
@@ -195,9 +214,9 @@ def test_invisible_features_are_ignored_and_limits_keep_direction():
     inputs = dict(
         features=s, reference=s_star, reference_rate=np.zeros(4 * M), jacobian=J_true.ravel()
     )
-    free = one_update(IbvsController(M, max_joint_velocity=None, damping=0.0), **inputs)
+    free = one_update(_plain(max_joint_velocity=None, damping=0.0), **inputs)
     np.testing.assert_allclose(free, -2.0 * dq, rtol=1e-10)
-    limited = one_update(IbvsController(M, damping=0.0), **inputs)
+    limited = one_update(_plain(damping=0.0), **inputs)
     limits = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
     assert np.isclose(np.abs(limited / limits).max(), 1.0)
     np.testing.assert_allclose(limited / np.linalg.norm(limited), free / np.linalg.norm(free))
@@ -205,7 +224,7 @@ def test_invisible_features_are_ignored_and_limits_keep_direction():
 
 def test_exploration_command_is_output_without_reading_inputs():
     schedule = ExplorationSchedule(amplitude_rad=0.1, period=T)
-    c = IbvsController(M, exploration=schedule)
+    c = _plain(exploration=schedule)
     for k in range(12):
         t = k * T
         np.testing.assert_array_equal(one_update(c, t=t), schedule.command(t))  # no inputs fixed
@@ -229,7 +248,7 @@ def test_exploration_command_is_output_without_reading_inputs():
 )
 def test_bad_parameters_raise(kwargs):
     with pytest.raises(DrakeIbvsError):
-        IbvsController(M, **kwargs)
+        _plain(**kwargs)
 
 
 def test_tracking_loss_runs_the_exploration_again_with_its_flag():
@@ -237,9 +256,7 @@ def test_tracking_loss_runs_the_exploration_again_with_its_flag():
     is, raises ``reexploring`` while they run, and at most ``max_count`` times, apart."""
     schedule = ExplorationSchedule(0.1, T, N)
     policy = Reexploration(tracking_error_px=25.0, max_count=2, min_interval_s=1.0)
-    controller = IbvsController(
-        M, max_joint_velocity=None, exploration=schedule, reexploration=policy
-    )
+    controller = _plain(max_joint_velocity=None, exploration=schedule, reexploration=policy)
     J = true_jacobian(3)
     s_star = S0.copy()
     ctx = controller.CreateDefaultContext()
@@ -261,7 +278,7 @@ def test_tracking_loss_runs_the_exploration_again_with_its_flag():
     np.testing.assert_allclose(
         command,
         one_update(
-            IbvsController(M, max_joint_velocity=None, exploration=schedule),
+            _plain(max_joint_velocity=None, exploration=schedule),
             t,
             features=s_star + 24.0,
             reference=s_star,
@@ -294,7 +311,7 @@ def test_bad_reexploration_raises(kwargs):
     with pytest.raises(DrakeIbvsError, match="Reexploration"):
         Reexploration(**kwargs)
     with pytest.raises(DrakeIbvsError, match="exploration schedule"):
-        IbvsController(M, reexploration=Reexploration())
+        _plain(reexploration=Reexploration())
 
 
 def servo_inputs(J_true: np.ndarray, q: np.ndarray, q_star: np.ndarray) -> dict:
@@ -331,7 +348,7 @@ def run_updates(controller, context, times, **inputs):
 
 
 def test_new_ports_and_their_default_values():
-    c = IbvsController(M)
+    c = _plain()
     assert c.GetInputPort("fresh").size() == 1
     assert c.GetInputPort("reset").size() == 1
     assert c.GetInputPort("joint_positions").size() == N
@@ -342,8 +359,8 @@ def test_new_ports_and_their_default_values():
     # With the guards off and the new inputs unconnected, the command is the plain law's.
     J_true = true_jacobian(3)
     inputs = servo_inputs(J_true, Q0, Q0 + 0.05)
-    plain = one_update(IbvsController(M), **inputs)
-    fresh = one_update(IbvsController(M), fresh=[1.0], reset=[0.0], **inputs)
+    plain = one_update(_plain(), **inputs)
+    fresh = one_update(_plain(), fresh=[1.0], reset=[0.0], **inputs)
     np.testing.assert_array_equal(plain, fresh)
     assert np.any(plain != 0.0)
 
@@ -354,8 +371,8 @@ def test_too_few_points_in_one_image_stops_the_arm_and_holds_the_reference():
     s = inputs["features"].copy()
     s[0:6] = np.nan  # left points 0, 1, 2 unseen: 2 of 5 left
     inputs["features"] = s
-    assert np.any(one_update(IbvsController(M), **inputs) != 0.0)  # no guard: goes on
-    c = IbvsController(M, min_points_per_camera=3)
+    assert np.any(one_update(_plain(), **inputs) != 0.0)  # no guard: goes on
+    c = _plain(min_points_per_camera=3)
     ctx = c.CreateDefaultContext()
     (out,) = run_updates(c, ctx, [5.0], **inputs)
     np.testing.assert_array_equal(out["joint_velocity_command"], 0.0)
@@ -370,7 +387,7 @@ def test_too_few_points_in_one_image_stops_the_arm_and_holds_the_reference():
 def test_stale_frames_hold_the_last_command_then_stop_the_arm():
     J_true = true_jacobian(5)
     inputs = servo_inputs(J_true, Q0, Q0 + 0.05)
-    c = IbvsController(M, max_stale_periods=2)
+    c = _plain(max_stale_periods=2)
     ctx = c.CreateDefaultContext()
     fresh = [1.0, 0.0, 0.0, 0.0, 1.0]
     outs = run_updates(c, ctx, 5.0 + T * np.arange(5), fresh=lambda k: [fresh[k]], **inputs)
@@ -388,7 +405,7 @@ def test_stale_frames_hold_the_last_command_then_stop_the_arm():
 def test_reset_starts_a_reexploration_without_a_policy():
     J_true = true_jacobian(6)
     schedule = ExplorationSchedule(amplitude_rad=0.1, period=T)
-    c = IbvsController(M, exploration=schedule)
+    c = _plain(exploration=schedule)
     ctx = c.CreateDefaultContext()
     times = 5.0 + T * np.arange(3)
     reset = [0.0, 1.0, 0.0]
@@ -403,7 +420,7 @@ def test_reset_starts_a_reexploration_without_a_policy():
         )
     assert c.reexploration_count(ctx) == 0  # not counted against a policy's max_count
     # During the start-up exploration a reset changes nothing.
-    c2 = IbvsController(M, exploration=schedule)
+    c2 = _plain(exploration=schedule)
     ctx2 = c2.CreateDefaultContext()
     (out,) = run_updates(c2, ctx2, [0.3], reset=[1.0], **servo_inputs(J_true, Q0, Q0))
     np.testing.assert_array_equal(out["joint_velocity_command"], schedule.command(0.3))
@@ -419,7 +436,7 @@ def test_near_a_singularity_the_command_stays_bounded_and_is_reported():
     error = 10.0 * U[:, -1]  # an image error along the singular direction, 10 px
     inputs["reference"] = inputs["features"] - error
     damping = 1.0
-    c = IbvsController(M, max_joint_velocity=None, damping=damping, singular_threshold=5.0)
+    c = _plain(max_joint_velocity=None, damping=damping, singular_threshold=5.0)
     ctx = c.CreateDefaultContext()
     (out,) = run_updates(c, ctx, [5.0], **inputs)
     assert out["singular"][0] == 1.0
@@ -437,9 +454,7 @@ def test_joint_limits_keep_q_inside_and_the_other_joints_take_over():
     limits = np.column_stack([Q0 - 3.0, Q0 + 3.0])
     limits[0, 1] = Q0[0] + 0.15  # joint 1 may move 0.15 rad up, the goal wants 0.3
     margin = 0.02
-    c = IbvsController(
-        M, max_joint_velocity=None, damping=0.0, joint_limits=limits, joint_limit_margin=margin
-    )
+    c = _plain(max_joint_velocity=None, damping=0.0, joint_limits=limits, joint_limit_margin=margin)
     unconnected, _ = build_loop(c, J_true, features(J_true, q_star))
     # build_loop leaves joint_positions unconnected: evaluating it must say so.
     with pytest.raises(DrakeIbvsError, match="joint_positions"):
@@ -502,14 +517,14 @@ def test_joint_limits_keep_q_inside_and_the_other_joints_take_over():
 )
 def test_bad_fault_guard_parameters_raise(kwargs):
     with pytest.raises(DrakeIbvsError):
-        IbvsController(M, **kwargs)
+        _plain(**kwargs)
 
 
 def test_a_held_command_is_clipped_again_at_the_joint_limits():
     J_true = true_jacobian(9)
     inputs = servo_inputs(J_true, Q0, Q0 + 0.2)
     limits = np.column_stack([Q0 - 3.0, Q0 + 3.0])
-    c = IbvsController(M, max_joint_velocity=None, joint_limits=limits, joint_limit_margin=0.0)
+    c = _plain(max_joint_velocity=None, joint_limits=limits, joint_limit_margin=0.0)
     ctx = c.CreateDefaultContext()
     (first,) = run_updates(c, ctx, [5.0], fresh=[1.0], joint_positions=Q0, **inputs)
     command = first["joint_velocity_command"]

@@ -48,6 +48,8 @@ from drake_ibvs.errors import DrakeIbvsError
 __all__ = [
     "DEFAULT_DAMPING",
     "DEFAULT_GAIN",
+    "DEFAULT_GAIN_ERROR_SCALE_PX",
+    "DEFAULT_GAIN_FAR",
     "GainSchedule",
     "PUMA560_MAX_JOINT_VELOCITY",
     "ServoCommand",
@@ -67,6 +69,13 @@ __all__ = [
 #: e_{k+1} = e_k - lambda dt e_{k-1} still has real poles (0.72, 0.28) (needs lambda dt <= 1/4)
 #: and is stable up to lambda dt < 1.
 DEFAULT_GAIN = 2.0
+#: lambda (1/s) far from the goal in the scheduled servo (``GainSchedule``, falling to
+#: ``DEFAULT_GAIN`` at the goal): of the gains swept, 3.6-3.9 reproduce the paper's Figs. 7a
+#: and 8a (benchmarks/README.md, "simulation.py").
+DEFAULT_GAIN_FAR = 3.75
+#: x0 (pixels) of the gain schedule: the RMS image error at which the gain has risen 63 % of
+#: the way from its value at the goal to its value far from it.
+DEFAULT_GAIN_ERROR_SCALE_PX = 10.0
 #: mu (pixels / rad) of the damped least-squares pseudo-inverse (module docstring).
 DEFAULT_DAMPING = 1.0
 #: Conservative PUMA-560-like joint velocity limits (rad/s): 1 rad/s on the arm joints 1-3 (about

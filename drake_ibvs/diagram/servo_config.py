@@ -9,7 +9,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_ibvs.control.exploration import DEFAULT_EXPLORATION_AMPLITUDE
-from drake_ibvs.control.ibvs_law import DEFAULT_DAMPING
+from drake_ibvs.control.ibvs_law import (
+    DEFAULT_DAMPING,
+    DEFAULT_GAIN,
+    DEFAULT_GAIN_ERROR_SCALE_PX,
+    DEFAULT_GAIN_FAR,
+)
 from drake_ibvs.control.jacobian_update import (
     DEFAULT_FORGETTING,
     DEFAULT_INITIAL_COVARIANCE,
@@ -20,7 +25,10 @@ from drake_ibvs.control.timing import DEFAULT_MIN_DURATION, DEFAULT_PEAK_FEATURE
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry import ESTIMATORS
 from drake_ibvs.systems.broyden_jacobian_estimator import DEFAULT_INNOVATION_FLOOR_PX
-from drake_ibvs.systems.ibvs_controller import DEFAULT_JOINT_LIMIT_MARGIN
+from drake_ibvs.systems.ibvs_controller import (
+    DEFAULT_JOINT_LIMIT_MARGIN,
+    DEFAULT_MIN_POINTS_PER_CAMERA,
+)
 from drake_ibvs.systems.image_trajectory_planner import DEFAULT_MAX_EXTRA_POSES
 
 __all__ = ["ControllerConfig", "EstimatorConfig", "ExplorationConfig", "PlannerConfig"]
@@ -65,13 +73,13 @@ class ControllerConfig:
             (px/rad; 0: not checked).
     """
 
-    gain: float = 3.75
-    gain_at_goal: float | None = 2.0
-    gain_error_scale_px: float = 10.0
+    gain: float = DEFAULT_GAIN_FAR
+    gain_at_goal: float | None = DEFAULT_GAIN
+    gain_error_scale_px: float = DEFAULT_GAIN_ERROR_SCALE_PX
     feedforward: bool = True
     max_joint_velocity: list[float] | None = None
     damping: float = DEFAULT_DAMPING
-    min_points_per_camera: int = 3
+    min_points_per_camera: int = DEFAULT_MIN_POINTS_PER_CAMERA
     max_stale_periods: int = 3
     respect_joint_limits: bool = False
     joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN

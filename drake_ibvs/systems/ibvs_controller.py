@@ -69,7 +69,8 @@ from drake_ibvs.control.exploration import ExplorationSchedule, Reexploration
 from drake_ibvs.control.ibvs_law import (
     DEFAULT_DAMPING,
     DEFAULT_GAIN,
-    PUMA560_MAX_JOINT_VELOCITY,
+    DEFAULT_GAIN_ERROR_SCALE_PX,
+    DEFAULT_GAIN_FAR,
     GainSchedule,
     ibvs_joint_velocity_unchecked,
     ibvs_servo_command,
@@ -81,6 +82,7 @@ from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = [
     "DEFAULT_JOINT_LIMIT_MARGIN",
+    "DEFAULT_MIN_POINTS_PER_CAMERA",
     "WAITING_FOR_FRAMES",
     "WAITING_FOR_POINTS",
     "IbvsController",
@@ -89,6 +91,8 @@ __all__ = [
 #: ``waiting`` codes.
 WAITING_FOR_POINTS = 1
 WAITING_FOR_FRAMES = 2
+#: Wait with the arm stopped while fewer LEDs than this are seen in either image.
+DEFAULT_MIN_POINTS_PER_CAMERA = 3
 #: Distance kept from a joint limit (rad, about 3 deg).
 DEFAULT_JOINT_LIMIT_MARGIN = 0.05
 # The status vector: [waiting, singular, joint_limit, consecutive stale frames, sigma_min].
@@ -104,15 +108,15 @@ class IbvsController(NoWitnessLeafSystem):
 
     Args:
         num_points: M >= 1 feature points (per image).
-        gain: lambda (1/s), 0 < lambda * period < 1 (default 2 1/s: lambda dt = 0.2 at 0.1 s);
-            with ``gain_at_goal``, the gain far from the goal.
+        gain: lambda (1/s), 0 < lambda * period < 1; with ``gain_at_goal``, the gain far from
+            the goal (default 3.75 falling to 2 1/s at the goal, the scenarios' servo).
         gain_at_goal: None (constant gain) or lambda at zero image error (1/s), with the same
             bound.
         gain_error_scale_px: x0 of the schedule (pixels, > 0).
         period: controller / camera period (s).
         feedforward: add J^+ ds*/dt (reads ``reference_rate``).
-        max_joint_velocity: None, a scalar or N limits (rad/s); default PUMA-560-like
-            (1, 1, 1, 2, 2, 2) rad/s.
+        max_joint_velocity: None (no limits, the default), a scalar or N limits (rad/s),
+            e.g. ``PUMA560_MAX_JOINT_VELOCITY``.
         exploration: start-up schedule (active on [0, duration)), or None.
         damping: mu >= 0 of the damped least-squares pseudo-inverse (pixels/rad).
         num_joints: N >= 1.
@@ -129,19 +133,17 @@ class IbvsController(NoWitnessLeafSystem):
     def __init__(
         self,
         num_points: int,
-        gain: float = DEFAULT_GAIN,
+        gain: float = DEFAULT_GAIN_FAR,
         period: float = 0.1,
         feedforward: bool = True,
-        max_joint_velocity: float | Sequence[float] | np.ndarray | None = (
-            PUMA560_MAX_JOINT_VELOCITY
-        ),
+        max_joint_velocity: float | Sequence[float] | np.ndarray | None = None,
         exploration: ExplorationSchedule | None = None,
         damping: float = DEFAULT_DAMPING,
         num_joints: int = 6,
-        gain_at_goal: float | None = None,
-        gain_error_scale_px: float = 10.0,
+        gain_at_goal: float | None = DEFAULT_GAIN,
+        gain_error_scale_px: float = DEFAULT_GAIN_ERROR_SCALE_PX,
         reexploration: Reexploration | None = None,
-        min_points_per_camera: int = 0,
+        min_points_per_camera: int = DEFAULT_MIN_POINTS_PER_CAMERA,
         max_stale_periods: int = 3,
         joint_limits: np.ndarray | Sequence[Sequence[float]] | None = None,
         joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN,
