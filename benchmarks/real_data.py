@@ -44,6 +44,9 @@ from tqdm import tqdm  # noqa: E402
 from drake_ibvs.errors import DrakeIbvsError  # noqa: E402
 from drake_ibvs.testing import real_data  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import planner as planner_bench  # noqa: E402
+
 DEFAULT_METHODS = ("linear", "reprojection", "full", "bundle")
 DEFAULT_DATASETS = ("chessboard", "turntable")
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "real_data.json"
@@ -588,7 +591,9 @@ def run(args: argparse.Namespace) -> int:
     }
     args.output.parent.mkdir(parents=True, exist_ok=True)
     temporary = args.output.with_suffix(args.output.suffix + ".tmp")
-    temporary.write_text(json.dumps(_clean(document), indent=1, allow_nan=False) + "\n")
+    temporary.write_text(
+        json.dumps(planner_bench._clean(document), indent=1, allow_nan=False) + "\n"
+    )
     temporary.replace(args.output)
     print(format_table(rows))
     print(f"\ntargets (default method {default}):")
@@ -596,19 +601,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"  [{t['status']:>4}] {t['target']}: {t['value']}")
     print(f"\n{len(jobs)} cases in {wall:.1f} s (jobs={args.jobs}); wrote {args.output}")
     return 0
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-ready copy: numpy scalars and tuples to Python, non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
 
 
 if __name__ == "__main__":
