@@ -26,13 +26,13 @@ import platform  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections.abc import Callable, Sequence  # noqa: E402
-from itertools import permutations  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from drake_ibvs.analysis.metrics import eigenvalue_deviation  # noqa: E402
 from drake_ibvs.testing.synthetic_tasks import (  # noqa: E402
     MeasuredImages,
     PlanningTask,
@@ -46,7 +46,6 @@ DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "planner.json"
 FAIL_PX = 10.0
 #: The error-dominance check counts thresholds with at least this share of a group's tasks.
 DOMINANCE_FLOOR = 0.01
-PERMS = np.array(list(permutations(range(4))))  # (24, 4)
 
 #: The paper-like task (§IV-B of the paper): 300x300 images, 5 gripper points, 21 + 2*5 = 31
 #: points for F, rotation 40-170 deg, knot translation 300-500 mm.
@@ -72,29 +71,6 @@ def synthesis_error(views: np.ndarray, truth: np.ndarray) -> float:
     """
     sl = slice(1, -1) if len(truth) > 2 else slice(None)
     return float(np.linalg.norm(views[sl] - truth[sl], axis=-1).mean())
-
-
-def eigenvalue_deviation(H: np.ndarray, theta: float) -> tuple[float, bool]:
-    """Distance of det-normalised H's eigenvalues from the ideal {1, 1, e^{+-i theta}}.
-
-    H is scaled to |det H| = 1 (H / |det H|^(1/4)) and its sign chosen so that tr H >= 0;
-    the deviation is the RMS |lambda - mu| of the optimal matching of the four estimated
-    eigenvalues lambda to the four ideal ones mu (min over the 24 assignments).
-
-    Returns:
-        (deviation, det_negative): det_negative if det H < 0 (not a displacement conjugate).
-    """
-    H = np.asarray(H, dtype=float)
-    det = float(np.linalg.det(H))
-    if not np.isfinite(det) or det == 0:
-        return float("nan"), False
-    Hn = H / abs(det) ** 0.25
-    if np.trace(Hn) < 0:
-        Hn = -Hn
-    lam = np.linalg.eigvals(Hn)
-    mu = np.array([1, 1, np.exp(1j * theta), np.exp(-1j * theta)])
-    dev = np.sqrt((np.abs(lam[PERMS] - mu) ** 2).mean(axis=1)).min()
-    return float(dev), det < 0
 
 
 # --------------------------------------------------------------------------- work unit

@@ -1,4 +1,5 @@
-"""Metrics of a servoing run, from logged arrays (pure numpy; imports no system or diagram).
+"""Metrics of a servoing run and of a plan, from arrays (pure numpy; imports no system or
+diagram).
 
 Feature vectors s are (4M,) ``[u_L1, v_L1, ..., u_LM, v_LM, u_R1, ..., v_RM]`` pixels (NaN where
 a point is not seen); stacks of them are (K, 4M).
@@ -6,9 +7,12 @@ a point is not seen); stacks of them are (K, 4M).
 
 from __future__ import annotations
 
+from itertools import permutations
+
 import numpy as np
 
 __all__ = [
+    "eigenvalue_deviation",
     "image_error_rms",
     "in_image",
     "max_joint_error",
@@ -93,3 +97,31 @@ def split_stereo(s: np.ndarray) -> np.ndarray:
     s = np.asarray(s, dtype=float)
     m = s.shape[-1] // 4
     return s.reshape(*s.shape[:-1], 2, m, 2)
+
+
+_PERMUTATIONS = np.array(list(permutations(range(4))))  # (24, 4)
+
+
+def eigenvalue_deviation(H: np.ndarray, theta: float) -> tuple[float, bool]:
+    """Distance of det-normalised H's eigenvalues from the ideal {1, 1, e^{+-i theta}} (the
+    measure of the paper's Table I).
+
+    H (4, 4) is scaled to |det H| = 1 (H / |det H|^(1/4)) and its sign chosen so that
+    tr H >= 0; the deviation is the RMS |lambda - mu| of the best matching of the four
+    eigenvalues lambda to the four ideal ones mu (min over the 24 assignments).
+
+    Returns:
+        (deviation, det_negative): det_negative if det H < 0 (not conjugate to a
+        displacement); the deviation is NaN for a singular H.
+    """
+    H = np.asarray(H, dtype=float)
+    det = float(np.linalg.det(H))
+    if not np.isfinite(det) or det == 0:
+        return float("nan"), False
+    Hn = H / abs(det) ** 0.25
+    if np.trace(Hn) < 0:
+        Hn = -Hn
+    lam = np.linalg.eigvals(Hn)
+    mu = np.array([1, 1, np.exp(1j * theta), np.exp(-1j * theta)])
+    deviation = np.sqrt((np.abs(lam[_PERMUTATIONS] - mu) ** 2).mean(axis=1)).min()
+    return float(deviation), det < 0
