@@ -49,6 +49,14 @@ def test_ignored_image_bounds_do_not_end_the_run_as_fov_exit():
     assert result.status == "timeout"
 
 
+def test_a_run_that_converges_only_with_the_image_bounds_ignored_says_so():
+    result = _classify(
+        _flags(), converged=True, fov_exit=True, fov_exit_time=1.6, respect_image_bounds=False
+    )
+    assert result.status == "converged" and "in view" not in result.reason
+    assert "image bounds ignored" in result.reason and "t = 1.6 s" in result.reason
+
+
 def test_a_run_that_converges_at_a_singularity_says_so():
     result = _classify(_flags(singular=1.0), converged=True)
     assert result.status == "converged" and "near-singular" in result.reason

@@ -84,6 +84,11 @@ def classify(
         return RunStatus("plan_failed", f"the planner failed at t = {sim_time:.1f} s: {plan_error}")
     if converged:
         reason = f"converged in view at t = {sim_time:.1f} s"
+        if fov_exit:  # converged only because the image bounds were not enforced
+            reason = (
+                f"converged at t = {sim_time:.1f} s with the image bounds ignored; a feature "
+                f"left the image at t = {fov_exit_time:.1f} s"
+            )
         if flags.since(flags.singular, True) is not None:
             reason += (
                 ", at a near-singular Jacobian (the joints may differ from the goal's while "

@@ -1,5 +1,6 @@
-# Park & Chung 2003, Sec. IV-B, Case 2 (Fig. 8): same start, another goal; plain IBVS (direct
-# reference) does not converge to the goal even when the image bounds are ignored.
+# Park & Chung 2003, Sec. IV-B, Case 2 (Fig. 8): same start, another goal. In the paper plain
+# IBVS (direct reference) does not converge even with the image bounds ignored; here it leaves
+# the image, and with the bounds ignored it converges (`drake-ibvs reproduce` measures both).
 #
 # Goal image: the pinhole projection of the LED centres at goal_q with the true model (no noise,
 # no rounding), computed once at build time; for rendered features the LEDs extracted from the
@@ -8,7 +9,7 @@
 # out by amplitude_rad and back, one view each), the initial and the goal image — no other scene
 # points.
 name: paper-case2
-description: "Park & Chung 2003 Case 2 (Fig. 8): plain IBVS does not converge"
+description: "Park & Chung 2003 Case 2 (Fig. 8): plain IBVS leaves the image"
 robot: puma560
 initial_q: [-0.3770, 0.9424, -0.8168, 0.1026, 1.9478, 0.6284]
 goal_q: [0.1784, 0.1154, 0.4670, 0.1708, 0.4523, -0.6115]
