@@ -336,9 +336,14 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
     # ---- planning
 
     def plan(
-        self, initial: np.ndarray, exploration_views: np.ndarray | tuple[np.ndarray, ...] = ()
+        self,
+        initial: np.ndarray,
+        exploration_views: np.ndarray | tuple[np.ndarray, ...] = (),
+        method: str | None = None,
     ) -> PlanResult:
-        """Run the planner on an initial image (4M,) and exploration views (K, 2, M, 2)."""
+        """Run the planner on an initial image (4M,) and exploration views (K, 2, M, 2), as
+        this system does at plan time; ``method`` overrides the system's estimator (to
+        compare estimators on the inputs of one run)."""
         m = self._num_points
         stereo = [np.asarray(v, dtype=np.float64).reshape(2, m, 2) for v in exploration_views]
         keep = []
@@ -357,7 +362,7 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
             extra_poses=extra,
             views=self._views,
             knot_index=self._knot_index,
-            method=self._method,
+            method=self._method if method is None else method,
         )
 
     def _keep_view(self, s: np.ndarray, memory: PlannerMemory) -> bool:
