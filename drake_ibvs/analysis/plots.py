@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = [
+    "draw_image_tracks",
     "plot_error_distribution",
     "plot_image_error",
     "plot_image_tracks",
@@ -55,16 +56,44 @@ def plot_image_tracks(
         title: axes title.
     """
     path = Path(path)
-    executed = np.asarray(executed, dtype=float)
+    fig, ax = plt.subplots(figsize=(5.2, 5.2))
+    draw_image_tracks(ax, executed, goal, width, height, planned, colors)
+    ax.set_title(title or "image plane")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def draw_image_tracks(
+    ax,
+    executed: np.ndarray | None,
+    goal: np.ndarray,
+    width: int,
+    height: int,
+    planned: np.ndarray | None = None,
+    colors: np.ndarray | None = None,
+    start: np.ndarray | None = None,
+    limits: tuple[float, float, float, float] | None = None,
+) -> None:
+    """Draw one camera's image plane into ``ax`` (:func:`plot_image_tracks`).
+
+    Args:
+        executed: (K, M, 2) measured (u, v), or None to draw the plan alone.
+        start: (M, 2) the initial points, drawn as dots when ``executed`` is None.
+        limits: (u_min, u_max, v_min, v_max) of the axes (default: the image and a margin).
+        Others as :func:`plot_image_tracks`.
+    """
     goal = np.asarray(goal, dtype=float)
     m = goal.shape[0]
     if colors is None:
         cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
         colors = [cycle[i % len(cycle)] for i in range(m)]
-    fig, ax = plt.subplots(figsize=(5.2, 5.2))
     ax.add_patch(
         plt.Rectangle((-0.5, -0.5), width, height, fill=False, edgecolor="k", linewidth=1.2)
     )
+    executed = None if executed is None else np.asarray(executed, dtype=float)
     for i in range(m):
         c = colors[i]
         if planned is not None:
@@ -72,7 +101,7 @@ def plot_image_tracks(
             ax.plot(
                 p[:, 0], p[:, 1], "--", color=c, linewidth=1.0, label="planned" if i == 0 else None
             )
-        else:
+        elif executed is not None:
             first = executed[np.flatnonzero(np.all(np.isfinite(executed[:, i]), axis=1))[:1], i]
             if len(first):
                 ax.plot(
@@ -83,32 +112,31 @@ def plot_image_tracks(
                     linewidth=1.0,
                     label="straight to goal" if i == 0 else None,
                 )
-        e = executed[:, i]
-        ax.plot(
-            e[:, 0],
-            e[:, 1],
-            "-",
-            color=c,
-            linewidth=1.4,
-            alpha=0.9,
-            label="executed" if i == 0 else None,
-        )
-        finite = np.flatnonzero(np.all(np.isfinite(e), axis=1))
-        if finite.size:
-            ax.plot(*e[finite[0]], "o", color=c, markersize=5)
+        if executed is not None:
+            e = executed[:, i]
+            ax.plot(
+                e[:, 0],
+                e[:, 1],
+                "-",
+                color=c,
+                linewidth=1.4,
+                alpha=0.9,
+                label="executed" if i == 0 else None,
+            )
+            finite = np.flatnonzero(np.all(np.isfinite(e), axis=1))
+            if finite.size:
+                ax.plot(*e[finite[0]], "o", color=c, markersize=5)
+        elif start is not None:
+            ax.plot(*np.asarray(start, dtype=float)[i], "o", color=c, markersize=5)
         ax.plot(*goal[i], "x", color=c, markersize=8, markeredgewidth=2)
-    pad = 0.08 * max(width, height)
-    ax.set_xlim(-pad, width + pad)
-    ax.set_ylim(height + pad, -pad)  # v down
+    if limits is None:
+        pad = 0.08 * max(width, height)
+        limits = (-pad, width + pad, -pad, height + pad)
+    ax.set_xlim(limits[0], limits[1])
+    ax.set_ylim(limits[3], limits[2])  # v down
     ax.set_aspect("equal")
     ax.set_xlabel("u (px)")
     ax.set_ylabel("v (px)")
-    ax.set_title(title or "image plane")
-    ax.legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
 
 
 def plot_image_error(

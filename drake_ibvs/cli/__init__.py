@@ -1,5 +1,5 @@
-"""The ``drake-ibvs`` command line: ``plan`` (the planner on JSON), ``simulate`` and
-``compare``; one module per sub-command, each with ``add_arguments`` and ``run``."""
+"""The ``drake-ibvs`` command line: ``plan`` (the planner on JSON), ``simulate``, ``compare``
+and ``reproduce``; one module per sub-command, each with ``add_arguments`` and ``run``."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 
 from drake_ibvs import __version__
-from drake_ibvs.cli import compare, plan, simulate
+from drake_ibvs.cli import compare, plan, reproduce, simulate
 from drake_ibvs.errors import DrakeIbvsError
 
 _COMMANDS = (
@@ -32,6 +32,13 @@ _COMMANDS = (
         "compare servo controllers on many tasks (a tally per controller)",
         "Run each controller (reference+jacobian) on each task and noise seed, and tally how "
         "often it converged in view, left the image and met the joint-error target.",
+    ),
+    (
+        "reproduce",
+        reproduce,
+        "the paper's figures and tables and a Monte-Carlo comparison, as one report",
+        "Run the paper's two cases, measure its Tables I and II and compare controllers on "
+        "random tasks; write REPORT.md, report.json and the figures to --output-dir.",
     ),
 )
 
