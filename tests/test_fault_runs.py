@@ -1,10 +1,16 @@
 """Each fault type on one short closed-loop run of paper-case1 (planned + Broyden), and the
 status a run ends in."""
 
+import argparse
+import re
+
 import numpy as np
 import pytest
 
+from drake_ibvs.cli import simulate as simulate_command
+from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.diagram.simulate import simulate
+from drake_ibvs.errors import DrakeIbvsError
 
 BROYDEN = {"jacobian": "broyden"}
 #: paper-case1 plans at t = 1.3 s; the faults start once the servo runs.
@@ -61,14 +67,77 @@ def test_no_image_to_plan_from_is_a_status_not_a_traceback():
     assert run.status == "plan_failed" and "no complete stereo image" in run.reason
 
 
-def test_a_goal_at_the_wrist_singularity_is_reached_and_the_reason_says_how():
-    from drake_ibvs.diagram.scenario import load_scenario
+def _joint_speeds(run) -> np.ndarray:
+    """(K - 1, 6) mean joint speeds over each logged period from the servo start on (rad/s)."""
+    times, q = run.logs.times, run.logs.q
+    speeds = np.abs(np.diff(q, axis=0)) / np.diff(times)[:, None]
+    return speeds[times[1:] > run.logs.servo_start + 0.2]
 
-    case1 = load_scenario("paper-case1")
-    goal = list(case1.goal_q)
+
+def test_four_leds_gone_for_3_s_the_arm_waits_then_converges_and_says_so():
+    run = _run([{"kind": "dropout", "start": START, "duration": 3.0, "count": 4}], 30.0)
+    assert run.status == "converged", run.reason
+    assert re.search(r"after waiting 3\.[01] s with the arm stopped", run.reason)
+    assert run.final_joint_error_rad < 0.05
+    waiting = (run.logs.times > START + 0.5) & (run.logs.times < START + 3.0)
+    assert np.max(np.abs(np.diff(run.logs.q[waiting], axis=0))) < 1e-3
+
+
+def test_a_goal_beyond_the_joint_limits_is_refused_before_the_run(capsys):
+    goal = list(load_scenario("paper-case1").goal_q)
+    goal[4] = 2.0  # joint 5 at 114.6 deg, past the PUMA's +-100
+    with pytest.raises(DrakeIbvsError, match=r"joint 5 at 114\.6 deg \(limits \[-100, 100\]\)"):
+        simulate("paper-case1", overrides={"goal_q": goal})
+    parser = argparse.ArgumentParser()
+    simulate_command.add_arguments(parser)
+    args = parser.parse_args(["paper-case1", "--scenario-text", f"{{goal_q: {goal}}}"])
+    assert simulate_command.run(args) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and "the arm cannot take the goal pose" in err and "Traceback" not in err
+    goal[4], goal[5] = 0.8168, -0.5027 + 2.0 * np.pi  # joint 6 at 331 deg = -29 deg: allowed
+    load_scenario("paper-case1").with_overrides({"goal_q": goal})
+
+
+def test_a_goal_within_the_margin_the_servo_keeps_ends_held_at_the_joint_limit():
+    # Joint 3's goal, 25.2 deg, lies 19.8 deg below its 45 deg limit: inside the arm's range
+    # but not inside the 0.4 rad (22.9 deg) the servo keeps from it.
+    controller = {"respect_joint_limits": True, "joint_limit_margin": 0.4}
+    run = simulate(
+        "paper-case1", overrides={**BROYDEN, "controller": controller}, duration=14.0
+    )
+    assert run.status == "joint_limit", run.reason
+    assert run.reason.startswith("joint 3 held at its limit from t = ")
+    assert "within the 22.9 deg margin the servo keeps" in run.reason
+    top = np.radians(45.0) - 0.4
+    assert np.max(run.logs.q[:, 2]) < top + 0.01  # period-sampled saturation: a hair over
+    assert run.final_image_error_px > 3.0 and not run.fov_exit
+
+
+def _wrist_singular_goal() -> list[float]:
+    goal = list(load_scenario("paper-case1").goal_q)
     goal[4] = 0.0  # q5 = 0: joints 4 and 6 turn about one axis
-    run = simulate(case1.with_overrides({**BROYDEN, "goal_q": goal}))
-    assert run.status == "converged"
+    return goal
+
+
+def test_a_goal_at_the_wrist_singularity_is_reached_and_the_reason_says_why_joints_differ():
+    run = simulate("paper-case1", overrides={**BROYDEN, "goal_q": _wrist_singular_goal()})
+    assert run.status == "converged", run.reason
     assert run.details["final_tool_position_error_mm"] < 10.0
+    assert run.details["goal_min_singular_value_px_per_rad"] < 0.1
     # joints 4 and 6 trade off: the goal image is matched with other joint angles
-    assert run.final_joint_error_rad > 0.1 and "other joint angles" in run.reason
+    assert run.final_joint_error_rad > 0.1
+    assert "the goal is at a singular pose of the arm" in run.reason
+    assert f"{run.final_joint_error_rad:.2f} rad from goal_q" in run.reason
+    assert np.max(_joint_speeds(run)) < 1.0  # the servo stays as calm as the exploration
+
+
+def test_the_exact_jacobian_at_the_wrist_singularity_stays_bounded_and_ends_singular():
+    # J at the current q loses a direction at q5 = 0 (under 1 px/rad); undamped, the
+    # +-3 px noise would spin joints 4 and 6 at hundreds of rad/s.
+    overrides = {"jacobian": "true", "goal_q": _wrist_singular_goal()}
+    run = simulate("paper-case1", overrides=overrides, duration=15.0)
+    assert run.status == "singular", run.reason
+    assert "the goal is at a singular pose" in run.reason
+    assert "the servo's Jacobian has been near singular since" in run.reason
+    assert np.all(np.isfinite(run.logs.q)) and np.max(_joint_speeds(run)) < 5.0
+    assert run.final_image_error_px < 3.0  # the image is matched; the joints are not settled

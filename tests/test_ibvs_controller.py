@@ -111,6 +111,7 @@ PLAIN = {
     "gain_at_goal": None,
     "max_joint_velocity": PUMA560_MAX_JOINT_VELOCITY,
     "min_points_per_camera": 0,
+    "singular_threshold": 0.0,
 }
 
 
@@ -356,6 +357,7 @@ def test_new_ports_and_their_default_values():
     for name in ("hold_reference", "waiting", "singular", "joint_limit"):
         assert c.GetOutputPort(name).size() == 1
         assert c.GetOutputPort(name).Eval(ctx)[0] == 0.0
+    assert np.all(c.GetOutputPort("limited_joints").Eval(ctx) == 0.0)
     # With the guards off and the new inputs unconnected, the command is the plain law's.
     J_true = true_jacobian(3)
     inputs = servo_inputs(J_true, Q0, Q0 + 0.05)
@@ -490,6 +492,8 @@ def test_joint_limits_keep_q_inside_and_the_other_joints_take_over():
     assert q[0] == pytest.approx(limits[0, 1] - margin, abs=1e-6)  # resting on its margin
     ctx = controller.GetMyContextFromRoot(simulator.get_context())
     assert controller.GetOutputPort("joint_limit").Eval(ctx)[0] == 1.0
+    held = controller.GetOutputPort("limited_joints").Eval(ctx)
+    np.testing.assert_array_equal(held, np.eye(N)[0])  # joint 1 alone
     # The other joints take over: the image error is the least-squares one of the free joints
     # (joint 1 held), far below that of stopping every joint when joint 1 reaches its margin
     # (a uniform scaling; with the exact J the joints move on the straight line to q*).

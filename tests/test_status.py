@@ -31,7 +31,7 @@ def _classify(flags, **changes):
         (_flags(), {"plan_error": "no complete image"}, "plan_failed", "no complete image"),
         (_flags(waiting=WAITING_FOR_POINTS), {}, "lost_features", "fewer than the minimum"),
         (_flags(waiting=WAITING_FOR_FRAMES), {}, "lost_features", "no new camera frame"),
-        (_flags(limit=1.0), {}, "joint_limit", "joint limit from t = 5.0 s"),
+        (_flags(limit=1.0), {}, "joint_limit", "held at its limit from t = 5.0 s"),
         (_flags(singular=1.0), {}, "singular", "near singular since t = 2.0 s"),
         (_flags(errors=(10.0, 15.0, 30.0)), {}, "diverged", "grew from 10.0 px"),
         (_flags(), {}, "timeout", "8.0 px RMS"),
@@ -58,3 +58,31 @@ def test_a_run_that_converges_with_other_joint_angles_says_so():
     result = _classify(_flags(), converged=True, joint_error_rad=0.94)
     assert result.status == "converged" and "0.94 rad from goal_q" in result.reason
     assert "goal_q" not in _classify(_flags(), converged=True, joint_error_rad=0.01).reason
+
+
+def test_a_joint_limit_reason_names_the_joints_held_and_the_task_note():
+    flags = ServoFlags()
+    for k, joints in enumerate([(0, 0, 0, 0, 0, 0), (0, 0, 1, 0, 0, 0), (0, 0, 1, 0, 1, 0)]):
+        flags.record(2.0 + k, 0, 1.0 if any(joints) else 0.0, 0.0, 9.0, joints)
+    result = _classify(flags, joint_limit_note="goal_q puts joint 3 near its limit")
+    assert result.status == "joint_limit"
+    assert result.reason.startswith("joint 3, 5 held at its limit from t = 3.0 s")
+    assert result.reason.endswith("; goal_q puts joint 3 near its limit")
+
+
+def test_a_goal_at_a_singular_pose_is_converged_when_reached_else_singular():
+    reached = _classify(_flags(), converged=True, goal_singular_value=0.01, joint_error_rad=0.9)
+    assert reached.status == "converged"
+    assert "singular pose of the arm" in reached.reason and "0.90 rad from goal_q" in reached.reason
+    missed = _classify(_flags(singular=1.0), goal_singular_value=0.01)
+    assert missed.status == "singular" and "not settled" in missed.reason
+    assert "servo's Jacobian has been near singular since t = 2.0 s" in missed.reason
+
+
+def test_a_converged_run_says_how_long_the_arm_waited():
+    flags = ServoFlags()
+    for k in range(10):
+        flags.record(2.0 + 0.1 * k, WAITING_FOR_POINTS if 3 <= k < 7 else 0, 0, 0, 5.0)
+    result = _classify(flags, converged=True)
+    assert "after waiting 0.4 s with the arm stopped" in result.reason
+    assert "waiting" not in _classify(_flags(), converged=True).reason

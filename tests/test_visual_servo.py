@@ -30,7 +30,7 @@ def test_ports_and_no_plant():
     assert _port_names(servo, "input") == inputs
     assert set(_port_names(servo, "output")) == {
         "joint_velocity_command", "reference", "reference_rate", "jacobian", "plan_timing",
-        "waiting", "singular", "joint_limit",
+        "waiting", "singular", "joint_limit", "limited_joints",
     }  # fmt: skip
     assert not any(isinstance(s, MultibodyPlant) for s in servo.GetSystems())
     external = VisualServo(goal, camera_period=PERIOD, jacobian="true")

@@ -136,6 +136,7 @@ class Scenario:
             q = np.asarray(getattr(self, key), dtype=float)
             if q.shape != (6,) or not np.all(np.isfinite(q)):
                 raise DrakeIbvsError(f"{where}: {key} must be 6 finite angles (rad).")
+        _check_goal_in_limits(where, self.robot, self.goal_q)
         if self.cameras is not None:
             if len(self.cameras) != 2:
                 raise DrakeIbvsError(
@@ -190,6 +191,29 @@ class Scenario:
             text = json.dumps(overrides) if isinstance(overrides, dict) else overrides
         copy = _load_text(text, f"overrides of scenario {self.name!r}", defaults=self)
         return copy.validate()
+
+
+def _check_goal_in_limits(where: str, robot: str, goal_q: list[float]) -> None:
+    """Refuse a goal_q the arm cannot take: a joint outside its limits at every whole turn.
+
+    The goal is the task; the simulated PUMA moves past its limits (the paper's start is past
+    joint 5's), a real one does not, and a run that reached such a goal would be a success no
+    arm can repeat (docs/design.md §3, "Joint limits and singular goals").
+    """
+    arm = ARMS[robot]
+    outside = arm.joints_outside_limits(goal_q)
+    if not outside:
+        return
+    joints = ", ".join(
+        f"joint {j + 1} at {np.degrees(goal_q[j]):.1f} deg (limits "
+        f"[{np.degrees(arm.joint_limits[j][0]):.0f}, {np.degrees(arm.joint_limits[j][1]):.0f}])"
+        for j in outside
+    )
+    raise DrakeIbvsError(
+        f"{where}: goal_q puts {joints}, outside the {robot}'s limits at every whole turn: the "
+        "arm cannot take the goal pose. Give a goal_q with every joint inside its limits "
+        "(models/README.md)."
+    )
 
 
 def _load_text(text: str, label: str, defaults: Scenario | None = None) -> Scenario:

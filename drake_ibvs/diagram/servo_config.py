@@ -28,6 +28,7 @@ from drake_ibvs.systems.broyden_jacobian_estimator import DEFAULT_INNOVATION_FLO
 from drake_ibvs.systems.ibvs_controller import (
     DEFAULT_JOINT_LIMIT_MARGIN,
     DEFAULT_MIN_POINTS_PER_CAMERA,
+    DEFAULT_SINGULAR_THRESHOLD,
 )
 from drake_ibvs.systems.image_trajectory_planner import DEFAULT_MAX_EXTRA_POSES
 
@@ -70,7 +71,8 @@ class ControllerConfig:
         respect_joint_limits: keep q inside the arm's joint limits (less
             ``joint_limit_margin``, rad) by saturating the command.
         singular_threshold: report a singular Jacobian below this smallest singular value
-            (px/rad; 0: not checked).
+            (px/rad; 0: not checked). The default, 5 px/rad, is a wrist within about 6 deg of
+            q5 = 0 on the PUMA's exact J; bent wrists have 26-40 px/rad.
     """
 
     gain: float = DEFAULT_GAIN_FAR
@@ -83,7 +85,7 @@ class ControllerConfig:
     max_stale_periods: int = 3
     respect_joint_limits: bool = False
     joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN
-    singular_threshold: float = 0.0
+    singular_threshold: float = DEFAULT_SINGULAR_THRESHOLD
 
     def validate(self, where: str, camera_period: float) -> None:
         gains = [("gain", self.gain)]

@@ -32,6 +32,7 @@ from drake_ibvs.diagram.scenario import Scenario, load_scenario
 from drake_ibvs.diagram.status import ServoFlags, classify
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.station.robot import FramePositions
+from drake_ibvs.systems.true_image_jacobian import TrueImageJacobian
 
 __all__ = ["SUMMARY_KEYS", "SimulationLogs", "SimulationSummary", "simulate"]
 
@@ -148,6 +149,7 @@ def simulate(
         wall_time_s=float(wall),
         logs=logs,
     )
+    goal_sigma = _goal_singular_value(handles)
     result = classify(
         converged=converged,
         fov_exit=monitor.fov_exit,
@@ -158,9 +160,12 @@ def simulate(
         flags=flags,
         plan_error=plan_error,
         joint_error_rad=summary.final_joint_error_rad,
+        goal_singular_value=goal_sigma if goal_sigma < sc.controller.singular_threshold else None,
+        joint_limit_note=_joint_limit_note(handles, flags.held_joints()),
     )
     summary.status, summary.reason = result.status, result.reason
     summary.details = _details(handles, context, monitor, stopped, converged)
+    summary.details["goal_min_singular_value_px_per_rad"] = goal_sigma
     if meshcat is not None:
         if handles.visualizer is not None:
             handles.visualizer.StopRecording()
@@ -173,20 +178,51 @@ def simulate(
 
 
 def _flag_reader(handles: DiagramHandles, context):
-    """A function of no argument: the servo's (waiting, joint_limit, singular) flags and the
-    measured RMS image error now, for :class:`ServoFlags`."""
+    """A function of no argument: the servo's (waiting, joint_limit, singular) flags, the
+    measured RMS image error and the joints a limit holds now, for :class:`ServoFlags`."""
     servo_context = handles.servo.GetMyContextFromRoot(context)
     ports = [handles.servo.GetOutputPort(name) for name in ("waiting", "joint_limit", "singular")]
+    limited = handles.servo.GetOutputPort("limited_joints")
     features = handles.features.GetOutputPort("features")
     features_context = handles.features.GetMyContextFromRoot(context)
 
-    def read() -> tuple[float, float, float, float]:
+    def read() -> tuple[float, float, float, float, np.ndarray]:
         s = features.Eval(features_context)
         error = metrics.image_error_rms(s, handles.goal_features)
         waiting, limit, singular = (port.Eval(servo_context)[0] for port in ports)
-        return waiting, limit, singular, error
+        return waiting, limit, singular, error, limited.Eval(servo_context)
 
     return read
+
+
+def _goal_singular_value(handles: DiagramHandles) -> float:
+    """The smallest singular value of the exact stereo image Jacobian at goal_q (px/rad):
+    near 0 the goal image does not fix every joint (the PUMA's wrist at q5 = 0). Ground
+    truth, for the run's status only."""
+    station = handles.station
+    jacobian = TrueImageJacobian(
+        station.plant, station.robot.arm, station.robot.led_frames, *station.cameras
+    ).jacobian_at(handles.goal_q)
+    rows = np.isfinite(jacobian).all(axis=1)
+    return float(np.linalg.svd(jacobian[rows], compute_uv=False)[-1]) if rows.any() else np.nan
+
+
+def _joint_limit_note(handles: DiagramHandles, held: list[int]) -> str:
+    """What goal_q says of the joints a limit held (ground truth, for the reason only)."""
+    sc = handles.scenario
+    if not held or not sc.controller.respect_joint_limits:
+        return ""
+    limits = np.degrees(np.asarray(handles.robot.joint_limits, dtype=float))
+    margin = np.degrees(sc.controller.joint_limit_margin)
+    goal = np.degrees(handles.goal_q)
+    notes = []
+    for j in held:
+        gap = min(goal[j] - limits[j, 0], limits[j, 1] - goal[j])
+        where = f"goal_q puts joint {j + 1} at {goal[j]:.1f} deg, {gap:.1f} deg inside its limits"
+        if gap < margin:
+            where += f", within the {margin:.1f} deg margin the servo keeps from them"
+        notes.append(where)
+    return "; ".join(notes)
 
 
 def _output_folder(path: Path) -> Path:

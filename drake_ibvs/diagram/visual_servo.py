@@ -12,9 +12,10 @@ Inputs: ``features`` (4M) px (NaN where a point is not seen), ``joint_positions`
 optionally ``fresh`` (1: 0 while a camera delivers no new frame) and ``estimator_reset`` (1),
 and, when J comes from outside (the labelled ground-truth baselines), ``jacobian`` (4M * 6).
 Outputs: ``joint_velocity_command`` (6) rad/s; ``reference``, ``reference_rate`` (4M),
-``jacobian`` (4M * 6), ``plan_timing`` (2) and the controller's ``waiting``, ``singular`` and
-``joint_limit`` flags, for logging and the run's status. It never sees a plant: wire it to a
-simulated station (:mod:`drake_ibvs.station`) or to real cameras and an arm's velocity interface.
+``jacobian`` (4M * 6), ``plan_timing`` (2) and the controller's ``waiting``, ``singular``,
+``joint_limit`` and ``limited_joints`` (6) flags, for logging and the run's status. It never
+sees a plant: wire it to a simulated station (:mod:`drake_ibvs.station`) or to real cameras
+and an arm's velocity interface.
 """
 
 from __future__ import annotations
@@ -176,7 +177,7 @@ class VisualServo(Diagram):
             "jacobian": jacobian_port,
             "plan_timing": self.planner.GetOutputPort("plan_timing"),
         }
-        for name in ("waiting", "singular", "joint_limit"):
+        for name in ("waiting", "singular", "joint_limit", "limited_joints"):
             outputs[name] = self.controller.GetOutputPort(name)
         for name, port in outputs.items():
             builder.ExportOutput(port, name)

@@ -55,6 +55,17 @@ class Arm:
     def link_names(self) -> tuple[str, ...]:
         return tuple(f"link{i}" for i in range(1, 7))
 
+    def joints_outside_limits(self, q: Sequence[float]) -> list[int]:
+        """The joints (0-based) of q (6,) rad outside ``joint_limits`` at every whole turn: a
+        revolute joint at q_i + 2 pi k shows the same pose, so only a joint with no such angle
+        inside its limits is outside."""
+        q = np.asarray(q, dtype=float).reshape(6, 1)
+        limits = np.asarray(self.joint_limits, dtype=float)
+        turns = np.arange(-3, 4) * 2.0 * np.pi  # the PUMA's +-266 deg spans less than 3 turns
+        angles = q + turns  # (6, 7)
+        inside = (angles >= limits[:, :1]) & (angles <= limits[:, 1:])
+        return [int(j) for j in np.flatnonzero(~inside.any(axis=1))]
+
     def forward_kinematics(self, q: Sequence[float], n: int = 6) -> np.ndarray:
         """(4, 4) pose of standard DH frame ``n`` (6: the flange) in the base frame (= world)."""
         q = np.asarray(q, dtype=float)

@@ -22,7 +22,8 @@ Ports (M feature points, N joints):
   (``WAITING_FOR_POINTS``), 2 the frames are stale for too long (``WAITING_FOR_FRAMES``);
 * output ``singular`` (1): 1.0 when the smallest singular value of the Jacobian rows used is
   below ``singular_threshold``;
-* output ``joint_limit`` (1): 1.0 when a joint limit held the last command.
+* output ``joint_limit`` (1): 1.0 when a joint limit held the last command;
+* output ``limited_joints`` (N): 1.0 for each joint a limit held in the last command.
 
 Every ``period`` s the held command is recomputed: while the exploration schedule is active
 it is the schedule's command (the inputs are not read); afterwards it is eq. 12,
@@ -83,6 +84,7 @@ from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 __all__ = [
     "DEFAULT_JOINT_LIMIT_MARGIN",
     "DEFAULT_MIN_POINTS_PER_CAMERA",
+    "DEFAULT_SINGULAR_THRESHOLD",
     "WAITING_FOR_FRAMES",
     "WAITING_FOR_POINTS",
     "IbvsController",
@@ -95,8 +97,12 @@ WAITING_FOR_FRAMES = 2
 DEFAULT_MIN_POINTS_PER_CAMERA = 3
 #: Distance kept from a joint limit (rad, about 3 deg).
 DEFAULT_JOINT_LIMIT_MARGIN = 0.05
-# The status vector: [waiting, singular, joint_limit, consecutive stale frames, sigma_min].
-_WAITING, _SINGULAR, _LIMITED, _STALE, _SIGMA = range(5)
+#: Report a near-singular Jacobian below this smallest singular value (px/rad): a few times
+#: the damping, far under the weakest direction of a bent wrist (docs/design.md §6).
+DEFAULT_SINGULAR_THRESHOLD = 5.0
+# The status vector: [waiting, singular, joint_limit, consecutive stale frames, sigma_min],
+# then one flag per joint, 1.0 where a limit held it (from index _JOINTS on).
+_WAITING, _SINGULAR, _LIMITED, _STALE, _SIGMA, _JOINTS = range(6)
 
 # Tolerance for "the exploration period is an integer multiple of the controller period" and
 # for "the exploration speed is within the limits".
@@ -127,7 +133,7 @@ class IbvsController(NoWitnessLeafSystem):
         joint_limits: None or (N, 2) [lower, upper] joint limits (rad).
         joint_limit_margin: distance kept from them (rad, >= 0).
         singular_threshold: report ``singular`` below this smallest singular value (pixels /
-            rad; 0: not computed).
+            rad; default 5; 0: not computed).
     """
 
     def __init__(
@@ -147,7 +153,7 @@ class IbvsController(NoWitnessLeafSystem):
         max_stale_periods: int = 3,
         joint_limits: np.ndarray | Sequence[Sequence[float]] | None = None,
         joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN,
-        singular_threshold: float = 0.0,
+        singular_threshold: float = DEFAULT_SINGULAR_THRESHOLD,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -242,9 +248,7 @@ class IbvsController(NoWitnessLeafSystem):
         # [start time of the running re-exploration (NaN: none yet), how many so far]
         self._reexploration_index = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
         self._reexploring_index = self.DeclareDiscreteState(1)
-        status = np.zeros(5)
-        status[_SIGMA] = np.nan
-        self._status_index = self.DeclareDiscreteState(status)
+        self._status_index = self.DeclareDiscreteState(self._cleared_status())
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._command_port = self.DeclareStateOutputPort(
             "joint_velocity_command", self._command_index
@@ -257,6 +261,18 @@ class IbvsController(NoWitnessLeafSystem):
             ("joint_limit", lambda context, out: self._calc_status(context, out, _LIMITED)),
         ):
             self.DeclareVectorOutputPort(name, 1, calc, prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "limited_joints",
+            self._num_joints,
+            self._calc_limited_joints,
+            prerequisites_of_calc={self.xd_ticket()},
+        )
+
+    def _cleared_status(self, stale: float = 0.0) -> np.ndarray:
+        """A status vector with no flag raised, ``stale`` consecutive stale frames."""
+        status = np.zeros(_JOINTS + self._num_joints)
+        status[_STALE], status[_SIGMA] = stale, np.nan
+        return status
 
     def _check_exploration(self, exploration: ExplorationSchedule) -> None:
         if exploration.num_joints != self._num_joints:
@@ -315,6 +331,9 @@ class IbvsController(NoWitnessLeafSystem):
 
     def _calc_status(self, context: Context, output, index: int) -> None:
         output.SetAtIndex(0, context.get_discrete_state(self._status_index).GetAtIndex(index))
+
+    def _calc_limited_joints(self, context: Context, output) -> None:
+        output.SetFromVector(context.get_discrete_state(self._status_index).value()[_JOINTS:])
 
     def _calc_hold_reference(self, context: Context, output) -> None:
         reexploring = context.get_discrete_state(self._reexploring_index).GetAtIndex(0)
@@ -408,7 +427,7 @@ class IbvsController(NoWitnessLeafSystem):
         """The command and the new status vector when a fault guard is on (module
         docstring)."""
         previous = context.get_discrete_state(self._status_index).get_value()
-        status = np.array([0.0, 0.0, 0.0, previous[_STALE], np.nan])
+        status = self._cleared_status(previous[_STALE])
         n = self._num_joints
         exploring = self._exploration is not None and (
             self._exploration.is_exploring(t) or since is not None
@@ -431,7 +450,7 @@ class IbvsController(NoWitnessLeafSystem):
             )
             if status[_STALE] <= self._max_stale and was_servoing:
                 status[_SINGULAR], status[_LIMITED] = previous[_SINGULAR], previous[_LIMITED]
-                status[_SIGMA] = previous[_SIGMA]
+                status[_SIGMA], status[_JOINTS:] = previous[_SIGMA], previous[_JOINTS:]
                 command = context.get_discrete_state(self._command_index).get_value().copy()
                 if self._joint_limits is not None:  # the joints moved on: clip it again
                     command = np.clip(command, *self._joint_rate_bounds(context))
@@ -458,6 +477,7 @@ class IbvsController(NoWitnessLeafSystem):
             singular_values=self._singular_threshold > 0.0,
         )
         status[_LIMITED] = 1.0 if command.limited.any() else 0.0
+        status[_JOINTS:] = command.limited
         status[_SIGMA] = command.min_singular_value
         status[_SINGULAR] = 1.0 if command.min_singular_value < self._singular_threshold else 0.0
         return command.q_dot, status
@@ -474,7 +494,7 @@ class IbvsController(NoWitnessLeafSystem):
             discrete_state.set_value(self._reexploring_index, [1.0])
             discrete_state.set_value(self._command_index, self._exploration.command(0.0))
             if self._guarded or self._fresh_port.HasValue(context):
-                discrete_state.set_value(self._status_index, [0.0, 0.0, 0.0, 0.0, np.nan])
+                discrete_state.set_value(self._status_index, self._cleared_status())
             return
         since = self._reexploring_since(t, start)
         discrete_state.set_value(self._reexploring_index, [0.0 if since is None else 1.0])
