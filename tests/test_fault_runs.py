@@ -86,14 +86,14 @@ def test_four_leds_gone_for_3_s_the_arm_waits_then_converges_and_says_so():
 def test_a_goal_beyond_the_joint_limits_is_refused_before_the_run(capsys):
     goal = list(load_scenario("paper-case1").goal_q)
     goal[4] = 2.0  # joint 5 at 114.6 deg, past the PUMA's +-100
-    with pytest.raises(DrakeIbvsError, match=r"joint 5 at 114\.6 deg \(limits \[-100, 100\]\)"):
+    with pytest.raises(DrakeIbvsError, match=r"joint 5 at 114\.6 deg \(limits \[-100, 100\] deg\)"):
         simulate("paper-case1", overrides={"goal_q": goal})
     parser = argparse.ArgumentParser()
     simulate_command.add_arguments(parser)
     args = parser.parse_args(["paper-case1", "--scenario-text", f"{{goal_q: {goal}}}"])
     assert simulate_command.run(args) == 2
     out, err = capsys.readouterr()
-    assert out == "" and "the arm cannot take the goal pose" in err and "Traceback" not in err
+    assert out == "" and "cannot take the goal pose" in err and "Traceback" not in err
     goal[4], goal[5] = 0.8168, -0.5027 + 2.0 * np.pi  # joint 6 at 331 deg = -29 deg: allowed
     load_scenario("paper-case1").with_overrides({"goal_q": goal})
 

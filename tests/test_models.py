@@ -180,6 +180,16 @@ def test_joint_limits_and_actuators():
     np.testing.assert_allclose(efforts, [97.6, 186.4, 89.4, 24.2, 20.1, 21.3])
 
 
+def test_joints_outside_limits_counts_whole_turns():
+    inside = np.radians([0.0, 90.0, -90.0, 30.0, 45.0, 0.0])
+    assert PUMA560.joints_outside_limits(inside) == []
+    assert PUMA560.joints_outside_limits(CASE1_INITIAL) == [4]  # q5 = 111.6 deg, past +-100
+    turned = inside + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.0 * np.pi])  # 360 deg: the same pose
+    assert PUMA560.joints_outside_limits(turned) == []
+    # joint 3 at 60 deg is outside [-225, 45] deg and so is 60 - 360 = -300 deg
+    assert PUMA560.joints_outside_limits(inside + np.radians([0, 0, 150, 0, 0, 0])) == [2]
+
+
 def test_scenario_start_is_quiet_in_discrete_plant():
     # Start at the paper's initial pose (q5 = 111.6 deg) in a discrete plant under gravity
     # compensation: without position limits nothing moves.

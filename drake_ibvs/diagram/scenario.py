@@ -206,13 +206,13 @@ def _check_goal_in_limits(where: str, robot: str, goal_q: list[float]) -> None:
         return
     joints = ", ".join(
         f"joint {j + 1} at {np.degrees(goal_q[j]):.1f} deg (limits "
-        f"[{np.degrees(arm.joint_limits[j][0]):.0f}, {np.degrees(arm.joint_limits[j][1]):.0f}])"
+        f"[{np.degrees(arm.joint_limits[j][0]):.0f}, {np.degrees(arm.joint_limits[j][1]):.0f}] "
+        "deg)"
         for j in outside
     )
     raise DrakeIbvsError(
-        f"{where}: goal_q puts {joints}, outside the {robot}'s limits at every whole turn: the "
-        "arm cannot take the goal pose. Give a goal_q with every joint inside its limits "
-        "(models/README.md)."
+        f"{where}: goal_q puts {joints}, outside at every whole turn: the {robot} cannot take "
+        "the goal pose. Give a goal_q with every joint inside its limits (models/README.md)."
     )
 
 
