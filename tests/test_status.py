@@ -74,6 +74,9 @@ def test_a_goal_at_a_singular_pose_is_converged_when_reached_else_singular():
     reached = _classify(_flags(), converged=True, goal_singular_value=0.01, joint_error_rad=0.9)
     assert reached.status == "converged"
     assert "singular pose of the arm" in reached.reason and "0.90 rad from goal_q" in reached.reason
+    assert "servo's Jacobian" not in reached.reason
+    both = _classify(_flags(singular=1.0), converged=True, goal_singular_value=0.01)
+    assert "servo's Jacobian is near singular there too" in both.reason
     missed = _classify(_flags(singular=1.0), goal_singular_value=0.01)
     assert missed.status == "singular" and "not settled" in missed.reason
     assert "servo's Jacobian has been near singular since t = 2.0 s" in missed.reason
@@ -86,3 +89,10 @@ def test_a_converged_run_says_how_long_the_arm_waited():
     result = _classify(flags, converged=True)
     assert "after waiting 0.4 s with the arm stopped" in result.reason
     assert "waiting" not in _classify(_flags(), converged=True).reason
+
+
+def test_a_run_stuck_at_a_singular_pose_away_from_the_goal_is_singular():
+    result = _classify(_flags(), final_singular_value=0.4)
+    assert result.status == "singular"
+    assert "the arm ends at a singular pose, away from the goal's" in result.reason
+    assert _classify(_flags(), converged=True, final_singular_value=0.4).status == "converged"

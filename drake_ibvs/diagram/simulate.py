@@ -149,7 +149,8 @@ def simulate(
         wall_time_s=float(wall),
         logs=logs,
     )
-    goal_sigma = _goal_singular_value(handles)
+    goal_sigma, final_sigma = _exact_singular_values(handles, handles.goal_q, q_end)
+    threshold = sc.controller.singular_threshold
     result = classify(
         converged=converged,
         fov_exit=monitor.fov_exit,
@@ -160,12 +161,14 @@ def simulate(
         flags=flags,
         plan_error=plan_error,
         joint_error_rad=summary.final_joint_error_rad,
-        goal_singular_value=goal_sigma if goal_sigma < sc.controller.singular_threshold else None,
+        goal_singular_value=goal_sigma if goal_sigma < threshold else None,
+        final_singular_value=final_sigma if final_sigma < threshold else None,
         joint_limit_note=_joint_limit_note(handles, flags.held_joints()),
     )
     summary.status, summary.reason = result.status, result.reason
     summary.details = _details(handles, context, monitor, stopped, converged)
     summary.details["goal_min_singular_value_px_per_rad"] = goal_sigma
+    summary.details["final_min_singular_value_px_per_rad"] = final_sigma
     if meshcat is not None:
         if handles.visualizer is not None:
             handles.visualizer.StopRecording()
@@ -195,16 +198,21 @@ def _flag_reader(handles: DiagramHandles, context):
     return read
 
 
-def _goal_singular_value(handles: DiagramHandles) -> float:
-    """The smallest singular value of the exact stereo image Jacobian at goal_q (px/rad):
-    near 0 the goal image does not fix every joint (the PUMA's wrist at q5 = 0). Ground
-    truth, for the run's status only."""
+def _exact_singular_values(handles: DiagramHandles, *qs: np.ndarray) -> list[float]:
+    """The smallest singular value of the exact stereo image Jacobian at each q (px/rad): near
+    0 the image does not fix every joint (the PUMA's wrist at q5 = 0). Ground truth, for the
+    run's status only."""
     station = handles.station
-    jacobian = TrueImageJacobian(
+    exact = TrueImageJacobian(
         station.plant, station.robot.arm, station.robot.led_frames, *station.cameras
-    ).jacobian_at(handles.goal_q)
-    rows = np.isfinite(jacobian).all(axis=1)
-    return float(np.linalg.svd(jacobian[rows], compute_uv=False)[-1]) if rows.any() else np.nan
+    )
+    values = []
+    for q in qs:
+        jacobian = exact.jacobian_at(q)
+        rows = np.isfinite(jacobian).all(axis=1)
+        sigma = np.linalg.svd(jacobian[rows], compute_uv=False)[-1] if rows.any() else np.nan
+        values.append(float(sigma))
+    return values
 
 
 def _joint_limit_note(handles: DiagramHandles, held: list[int]) -> str:

@@ -2,15 +2,16 @@
 
 The monitor decides ``converged`` and ``fov_exit``; a run that reaches its time limit is
 classed by what the servo reported over its last periods (:class:`ServoFlags`), in this
-order: the arm stopped for lost features, held at a joint limit, a goal at a singular pose of
-the arm or a singular Jacobian, an image error that grew, else a plain timeout. A planner
-failure ends the run at once.
+order: the arm stopped for lost features, held at a joint limit, a goal or a final pose that
+is a singular pose of the arm, or a singular Jacobian, an image error that grew, else a plain
+timeout. A planner failure ends the run at once.
 
 A goal at a singular pose (the simulator's judgement from the model, ``goal_singular_value``)
 does not fail a run that matches the goal image: the image fixes the gripper's pose there, not
 every joint, so such a run is ``converged`` and its reason says why the joints differ from
-goal_q; one that does not settle is ``singular``. A converged run that waited for lost LEDs
-or frames says how long.
+goal_q; one that does not settle is ``singular``, and so is one that ends stuck at a singular
+pose elsewhere (``final_singular_value``: the wrist driven through q5 = 0). A converged run
+that waited for lost LEDs or frames says how long.
 """
 
 from __future__ import annotations
@@ -115,12 +116,14 @@ def classify(
     joint_error_rad: float = 0.0,
     goal_singular_value: float | None = None,
     joint_limit_note: str = "",
+    final_singular_value: float | None = None,
 ) -> RunStatus:
     """The status and reason of a finished run (module docstring).
 
-    ``goal_singular_value``: the smallest singular value of the exact image Jacobian at goal_q
-    (px/rad) when the goal is at a singular pose of the arm, else None. ``joint_limit_note``:
-    what the task says of the joints held at a limit, appended to a ``joint_limit`` reason.
+    ``goal_singular_value``, ``final_singular_value``: the smallest singular value of the exact
+    image Jacobian at goal_q, at the final q (px/rad) when that pose is singular, else None.
+    ``joint_limit_note``: what the task says of the joints held at a limit, appended to a
+    ``joint_limit`` reason.
     """
     if plan_error is not None:
         return RunStatus("plan_failed", f"the planner failed at t = {sim_time:.1f} s: {plan_error}")
@@ -142,6 +145,8 @@ def classify(
                 f"; {singular_goal}: the image fixes the gripper's pose there, not every joint, "
                 f"and the joints end {joint_error_rad:.2f} rad from goal_q"
             )
+            if flags.since(flags.singular, True) is not None:
+                reason += "; the servo's Jacobian is near singular there too (damped, bounded)"
         elif flags.since(flags.singular, True) is not None:
             reason += (
                 ", at a near-singular Jacobian (the joints may differ from the goal's while "
@@ -173,6 +178,11 @@ def classify(
             reason += f"; {joint_limit_note}"
         return RunStatus("joint_limit", reason)
     since = flags.since(flags.singular, True)
+    if not singular_goal and final_singular_value is not None:
+        singular_goal = (
+            "the arm ends at a singular pose, away from the goal's (the exact image Jacobian "
+            f"there has a smallest singular value of {final_singular_value:.1f} px/rad)"
+        )
     if singular_goal:
         last = flags.image_error_px[-1] if flags.image_error_px else np.nan
         reason = (
