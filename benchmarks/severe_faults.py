@@ -7,7 +7,8 @@ The cases: 4 of 5 LEDs gone for 3 s (40 % of the way along the plan, both camera
 beyond the joint limits (joint 5 at 114.6 deg, refused before the run); a goal inside the
 arm's limits but within the margin the servo keeps from them (joint 3, with
 ``controller.respect_joint_limits`` and a 0.4 rad margin); a goal at the wrist singularity
-(q5 = 0), with the estimated J (Broyden, RLS) and with the exact one. Per case: the status, the
+(q5 = 0), with the estimated J (Broyden, RLS) and with the exact one, damped (the scenario's
+1 px/rad) and not. Per case: the status, the
 reason, the final image and joint errors, the fastest joint once the servo runs (rad/s, over
 one camera period), the simulated and the wall time. JSON in
 benchmarks/results/severe_faults.json.
@@ -47,6 +48,12 @@ CASES: dict[str, dict[str, Any]] = {
     "goal at the wrist singularity, broyden": {"jacobian": "broyden", "goal_q": _goal(0.0)},
     "goal at the wrist singularity, rls": {"jacobian": "rls", "goal_q": _goal(0.0)},
     "goal at the wrist singularity, exact J": {"jacobian": "true", "goal_q": _goal(0.0)},
+    "goal at the wrist singularity, exact J, undamped, 15 s": {
+        "jacobian": "true",
+        "goal_q": _goal(0.0),
+        "controller": {"damping": 0.0},
+        "simulation": {"duration": 15.0},
+    },
 }
 
 

@@ -132,8 +132,8 @@ def test_a_goal_at_the_wrist_singularity_is_reached_and_the_reason_says_why_join
 
 
 def test_the_exact_jacobian_at_the_wrist_singularity_stays_bounded_and_ends_singular():
-    # J at the current q loses a direction at q5 = 0 (under 1 px/rad); undamped, the
-    # +-3 px noise would spin joints 4 and 6 at hundreds of rad/s.
+    # J at the current q loses a direction at q5 = 0 (under 1 px/rad): the damped law turns
+    # the +-3 px noise into a few rad/s on the wrist, the undamped one into tens.
     overrides = {"jacobian": "true", "goal_q": _wrist_singular_goal()}
     run = simulate("paper-case1", overrides=overrides, duration=15.0)
     assert run.status == "singular", run.reason
@@ -141,3 +141,5 @@ def test_the_exact_jacobian_at_the_wrist_singularity_stays_bounded_and_ends_sing
     assert "the servo's Jacobian has been near singular since" in run.reason
     assert np.all(np.isfinite(run.logs.q)) and np.max(_joint_speeds(run)) < 5.0
     assert run.final_image_error_px < 3.0  # the image is matched; the joints are not settled
+    undamped = {**overrides, "controller": {"damping": 0.0}}
+    assert np.max(_joint_speeds(simulate("paper-case1", overrides=undamped, duration=15.0))) > 10
