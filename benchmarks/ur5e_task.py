@@ -41,7 +41,12 @@ from scipy.spatial.transform import Rotation
 
 from drake_ibvs.station.arms import UR5E
 from drake_ibvs.station.cameras import DEFAULT_RIGS
-from drake_ibvs.station.robot import KNOT_LED, LED_POSITIONS_GRIPPER, led_positions_from_q
+from drake_ibvs.station.robot import (
+    KNOT_LED,
+    LED_POSITIONS_GRIPPER,
+    LED_RADIUS,
+    led_positions_from_q,
+)
 from drake_ibvs.station.ur5e import UR5E_GOAL_Q, UR5E_INITIAL_Q, UR5E_JOINT_LIMITS
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 
@@ -52,11 +57,12 @@ PERIOD = 0.1
 EXPLORATION_RAD = 0.1
 
 
-def rig() -> CameraRig:
+def rig(configs=UR5E_CAMERAS) -> CameraRig:
+    """The true stereo rig of the camera configurations (``PinholeCameraConfig``)."""
     return CameraRig(
         [
             PinholeCamera.from_pose(c.width, c.height, c.focal_length_px, c.xyz, c.rpy)
-            for c in UR5E_CAMERAS
+            for c in configs
         ]
     )
 
@@ -77,6 +83,19 @@ def min_separation_px(cameras: CameraRig, leds_W: np.ndarray) -> float:
     distance = np.linalg.norm(uv[..., :, None, :] - uv[..., None, :, :], axis=-1)
     upper = np.triu_indices(leds_W.shape[1], 1)
     return float(distance[..., upper[0], upper[1]].min())
+
+
+def led_radius_px(cameras: CameraRig, leds_W: np.ndarray) -> tuple[float, float]:
+    """Smallest and largest image radius (px) of an LED sphere over poses (..., M, 3)."""
+    _, depth = cameras.project(np.asarray(leds_W).reshape(-1, 3))
+    focal = np.array([c.fx for c in cameras.cameras])[:, None]
+    radius = focal * LED_RADIUS / depth
+    return float(radius.min()), float(radius.max())
+
+
+def lowest_joint_height_m(qs: np.ndarray) -> float:
+    """Lowest height above the floor (m) of the DH frame origins 2-6 (elbow to flange)."""
+    return float(min(UR5E.forward_kinematics(q, n)[2, 3] for q in qs for n in range(2, 7)))
 
 
 def exploration_poses(q0: np.ndarray) -> list[np.ndarray]:
@@ -167,9 +186,16 @@ def plain_ibvs(cameras: CameraRig, q0, q_goal, delay: int, duration: float) -> d
     }
 
 
-def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
-    cameras = rig()
-    q0, q1 = UR5E_INITIAL_Q, UR5E_GOAL_Q
+def measure(
+    configs=UR5E_CAMERAS,
+    q0: np.ndarray = UR5E_INITIAL_Q,
+    q1: np.ndarray = UR5E_GOAL_Q,
+    path_steps: int = 60,
+    duration: float = 10.0,
+) -> dict:
+    """The task's kinematic facts (module docstring) with these cameras and poses."""
+    cameras = rig(configs)
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
     T0, T1 = UR5E.forward_kinematics(q0), UR5E.forward_kinematics(q1)
     leds0, leds1 = led_positions_from_q(q0, UR5E), led_positions_from_q(q1, UR5E)
     poses, qs = screw_path(q0, q1, path_steps)
@@ -199,6 +225,10 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
             "straight_path": min_separation_px(cameras, path_leds),
             "exploration": min_separation_px(cameras, exploration),
         },
+        "led_radius_px": {
+            "straight_path": led_radius_px(cameras, path_leds),
+            "exploration": led_radius_px(cameras, exploration),
+        },
         "path_steps": path_steps,
         "path_ik_matches_goal_rad": float(np.abs(qs[-1] - q1).max()),
         "path_min_manipulability": float(min(manipulability)),
@@ -206,13 +236,23 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
         "path_min_abs_sin_q3": float(np.abs(np.sin(qs[:, 2])).min()),
         "path_min_abs_sin_q5": float(np.abs(np.sin(qs[:, 4])).min()),
         "path_min_distance_to_limits_rad": float(np.min(np.minimum(qs - lower, upper - qs))),
+        "lowest_joint_height_m": {
+            "straight_path": lowest_joint_height_m(qs),
+            "exploration": lowest_joint_height_m(np.array(exploration_poses(q0))),
+        },
         "plain_ibvs": [plain_ibvs(cameras, q0, q1, delay, duration) for delay in (0, 1)],
         "gain_per_s": GAIN,
         "period_s": PERIOD,
     }
 
 
-def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
+def render_check(
+    configs=UR5E_CAMERAS,
+    q0: np.ndarray = UR5E_INITIAL_Q,
+    q1: np.ndarray = UR5E_GOAL_Q,
+    path_poses: int = 11,
+    path_steps: int = 60,
+) -> list[dict]:
     """Rendered LEDs vs their projections along the path and at the exploration poses."""
     from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
@@ -224,7 +264,7 @@ def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
         make_rgbd_sensor,
     )
 
-    cameras = rig()
+    cameras = rig(configs)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robot = add_robot(plant, UR5E, add_workcell=True)
@@ -240,12 +280,12 @@ def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
     extractor = StereoFeatureExtractor(LED_COLORS, PERIOD)
-    _, qs = screw_path(UR5E_INITIAL_Q, UR5E_GOAL_Q, path_steps)
+    _, qs = screw_path(q0, q1, path_steps)
     fractions = np.linspace(0.0, 1.0, path_poses)
     poses = [(f"path {f:.2f}", qs[int(round(f * path_steps))]) for f in fractions]
     poses += [
         (f"exploration q{i // 2 + 1} {'+-'[i % 2]}0.1", q)
-        for i, q in enumerate(exploration_poses(UR5E_INITIAL_Q))
+        for i, q in enumerate(exploration_poses(q0))
     ]
     rows = []
     for pose, q in poses:
@@ -270,6 +310,20 @@ def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
     return rows
 
 
+def rendered_summary(rows: list[dict]) -> dict:
+    """Per pose set (straight path, exploration): poses with all ten LEDs, largest error."""
+    summary = {}
+    for key, prefix in (("straight_path", "path"), ("exploration", "exploration")):
+        chosen = [row for row in rows if row["pose"].startswith(prefix)]
+        errors = [row["max_centroid_error_px"] for row in chosen if row["leds_found"]]
+        summary[key] = {
+            "poses": len(chosen),
+            "poses_with_every_led_found": sum(row["leds_found"] == 10 for row in chosen),
+            "max_centroid_error_px": max(errors) if errors else None,
+        }
+    return summary
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
@@ -278,18 +332,25 @@ def main() -> None:
         action="store_true",
         help="also render the LEDs along the path and at the exploration poses (RenderEngineVtk)",
     )
+    parser.add_argument(
+        "--scenario",
+        help="take the poses and cameras of this scenario (built-in name or YAML path) instead "
+        "of the station's UR5e task and rig, to judge a candidate",
+    )
     args = parser.parse_args()
-    result = measure()
+    configs, q0, q1 = UR5E_CAMERAS, UR5E_INITIAL_Q, UR5E_GOAL_Q
+    if args.scenario is not None:
+        from drake_ibvs.diagram.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        configs = DEFAULT_RIGS["ur5e"] if scenario.cameras is None else scenario.cameras
+        q0, q1 = np.asarray(scenario.initial_q), np.asarray(scenario.goal_q)
+    result = measure(configs, q0, q1)
+    result["cameras"] = [c.as_dict() for c in configs]
     if args.render:
-        rows = render_check()
+        rows = render_check(configs, q0, q1)
         result["rendered"] = rows
-        result["rendered_summary"] = {
-            "poses": len(rows),
-            "poses_with_every_led_found": sum(row["leds_found"] == 10 for row in rows),
-            "max_centroid_error_px": max(
-                row["max_centroid_error_px"] for row in rows if row["leds_found"]
-            ),
-        }
+        result["rendered_summary"] = rendered_summary(rows)
     print(json.dumps(result, indent=1))
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")

@@ -13,10 +13,12 @@ from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ibvs.diagram.scenario import load_scenario
+from drake_ibvs.station import make_station
 from drake_ibvs.station import robot as R
 from drake_ibvs.station import ur5e as U
 from drake_ibvs.station.arms import UR5E
 from drake_ibvs.station.cameras import DEFAULT_RIGS
+from drake_ibvs.station.feature_source import goal_features
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 
 # Universal Robots' published UR5e values, typed again here so that the constants are checked.
@@ -197,6 +199,19 @@ def test_proposed_scenario_holds_the_task_and_cameras():
         np.testing.assert_array_equal(config.rpy, spec.rpy)
 
 
+def test_rendered_start_image_shows_every_led_in_both_cameras():
+    """ur5e-case1 with rendered features: at the initial pose the extractor finds all five
+    LEDs in both images (nothing of the arm or the gripper hides one), each within 1 px of
+    its projected centre."""
+    scenario = load_scenario("ur5e-case1").with_overrides({"features": {"source": "rendered"}})
+    station = make_station(scenario)
+    seen = goal_features(station, np.asarray(scenario.initial_q), scenario.features, 0.1)
+    leds = R.led_positions_from_q(U.UR5E_INITIAL_Q, UR5E)
+    projected = np.concatenate([camera.project(leds)[0].ravel() for camera in station.cameras])
+    assert np.all(np.isfinite(seen))
+    np.testing.assert_allclose(seen, projected, atol=1.0)
+
+
 @pytest.mark.parametrize("q", [U.UR5E_INITIAL_Q, U.UR5E_GOAL_Q], ids=["initial", "goal"])
 def test_task_poses_are_held_in_a_discrete_plant(q):
     # Gravity compensation at the scenario's plant step (5 ms), URDF limits kept: nothing moves.
@@ -246,5 +261,8 @@ def test_computed_torque_servo_tracks_a_move_across_the_task():
         simulator.AdvanceTo(t)
         error = plant.GetPositions(plant_context) - ramp.value(t).ravel()
         worst = max(worst, float(np.abs(error).max()))
-    assert worst < 3e-3  # rad (1.7e-3 measured)
+    # The error follows the ramp's speed (its velocity steps at the ends): 5.0e-3 s times the
+    # fastest joint's speed measured (4.0e-3 rad at 0.80 rad/s).
+    speed = float(np.abs(q1 - q0).max()) / duration
+    assert worst < 7e-3 * speed
     np.testing.assert_allclose(plant.GetPositions(plant_context), q1, atol=1e-4)

@@ -111,13 +111,15 @@ DEFAULT_RIGS: dict[str, tuple[PinholeCameraConfig, PinholeCameraConfig]] = {
         PinholeCameraConfig("left", 300, 300, 700.0, [-0.88, -0.18, 1.0], [-1.3164, 0, -1.5708]),
         PinholeCameraConfig("right", 300, 300, 700.0, [-0.75, -0.67, 1.0], [-1.3161, 0, -1.0579]),
     ),
-    # UR5e (models/README.md, "UR5e cameras"): 300 x 300 px, fx = fy = 590 px (vertical field
-    # of view 28.5 deg), 1.0 m in front of the fixation point (0.379, 0.126, 0.318) m, 12 deg
-    # above it (looking down), turned +-14 deg about the vertical (baseline 0.474 m); the left
-    # one on the -y side (image x = world +y).
+    # UR5e (models/README.md, "UR5e cameras"): 300 x 300 px, fx = fy = 620 px (vertical field
+    # of view 27.2 deg), 0.554 m high, both 1.035 m from the LEDs' centre over the task
+    # (0.397, 0.231, 0.313) m, in front of the arm and turned 23 deg towards +y, looking down
+    # 16-17 deg; baseline 0.417 m, vergence 22 deg; the left one on the -y side (image x =
+    # world +y). The gripper faces them at both ends of the task, so the rendered images hide
+    # no LED.
     "ur5e": (
-        PinholeCameraConfig("left", 300, 300, 590.0, [1.328, -0.111, 0.526], [-1.7803, 0, 1.3261]),
-        PinholeCameraConfig("right", 300, 300, 590.0, [1.328, 0.363, 0.526], [-1.7803, 0, 1.8155]),
+        PinholeCameraConfig("left", 300, 300, 620.0, [1.386, 0.419, 0.554], [-1.8578, 0, 1.7589]),
+        PinholeCameraConfig("right", 300, 300, 620.0, [1.225, 0.804, 0.554], [-1.8752, 0, 2.1582]),
     ),
 }
 #: The point the PUMA-560's default cameras look at (m, world).

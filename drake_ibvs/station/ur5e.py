@@ -95,12 +95,12 @@ UR5E_INERTIA = np.array(
 #: elbow stretched).
 UR5E_HOME_Q = np.array([0.0, -np.pi / 2, 0.0, -np.pi / 2, 0.0, 0.0])
 #: The ``ur5e-case1`` task (models/README.md, "UR5e task"): elbow up, the gripper in front of
-#: the arm (+x) with its approach axis towards the cameras; the knot LED moves 343 mm and the
-#: gripper turns 69.8 deg, with the wrist (|sin q5| >= 0.59) and the elbow (|sin q3| >= 0.81)
-#: bent all along the straight path (benchmarks/ur5e_task.py).
-UR5E_INITIAL_Q = np.array([2.7065, -1.4606, 2.2004, 0.3990, 0.6320, -2.1874])
-UR5E_GOAL_Q = np.array([2.8335, -2.0557, 1.9435, 0.0540, 1.2938, -2.0448])
+#: the arm (+x) with its approach axis towards the cameras at both ends; the knot LED moves
+#: 333 mm and the gripper turns 69.7 deg, with the wrist (|sin q5| >= 0.55) and the elbow
+#: (|sin q3| >= 0.62) bent all along the straight path (benchmarks/ur5e_task.py).
+UR5E_INITIAL_Q = np.array([2.7511, -1.6590, 2.4708, -1.3715, 0.5878, 2.7269])
+UR5E_GOAL_Q = np.array([3.9741, -1.6791, 1.9275, -0.3643, 2.1911, 3.3942])
 
-#: The point both cameras look at (m, world): the centre of the LEDs' bounding box over the
-#: straight path and the exploration poses.
-UR5E_FIXATION_POINT = (0.379, 0.126, 0.318)
+#: The centre of the LEDs' bounding box over the straight path and the exploration poses (m,
+#: world); the cameras stand 1.035 m from it.
+UR5E_FIXATION_POINT = (0.397, 0.231, 0.313)

@@ -3,11 +3,14 @@
 # drake_ibvs.station constants (models/README.md, "UR5e task" and "UR5e cameras");
 # benchmarks/ur5e_task.py measures them (results/ur5e_task.json).
 #
-# The knot LED (LED 0) moves 343 mm and the gripper turns 69.8 deg (the paper's case 1: 366 mm,
-# 71 deg at the PUMA's wrist centre). Along the straight screw path between the two tool poses
-# every LED stays >= 27 px inside both images (36 px at the exploration poses), the elbow and
-# the wrist stay bent (|sin q3| >= 0.81, |sin q5| >= 0.59, manipulability >= 0.0195 m^3) and
-# every joint >= 0.94 rad inside its limit.
+# The knot LED (LED 0) moves 333 mm and the gripper turns 69.7 deg (the paper's case 1: 366 mm,
+# 71 deg at the PUMA's wrist centre) about an axis 25 deg from its approach axis, which points
+# at the cameras at both ends (within 18 deg) and itself turns 28 deg. Along the straight screw path between the two tool poses
+# every LED stays >= 28 px inside both images (25.7 px at the exploration poses), two LED
+# centres stay >= 14.3 px apart, the elbow and the wrist stay bent (|sin q3| >= 0.62,
+# |sin q5| >= 0.55, manipulability >= 0.0164 m^3) and every joint >= 0.67 rad inside its
+# limit. Rendered, the five LEDs are found in both images at the start, along the path, at
+# the goal and at the twelve exploration poses, each within 0.33 px of its projected centre.
 #
 # Goal image and calibration correspondences as in paper-case1.
 #
@@ -15,29 +18,30 @@
 # unchanged: the visual servo does not change with the arm.
 robot: ur5e
 name: ur5e-case1
-description: "UR5e: 343 mm / 70 deg, the gripper facing two cameras in front of the arm"
+description: "UR5e: 333 mm / 70 deg, the gripper facing two cameras in front of the arm"
 # Elbow up, the arm reaching to +x, the gripper's approach axis towards the cameras.
-initial_q: [2.7065, -1.4606, 2.2004, 0.3990, 0.6320, -2.1874]
-goal_q: [2.8335, -2.0557, 1.9435, 0.0540, 1.2938, -2.0448]
+initial_q: [2.7511, -1.6590, 2.4708, -1.3715, 0.5878, 2.7269]
+goal_q: [3.9741, -1.6791, 1.9275, -0.3643, 2.1911, 3.3942]
 camera_period: 0.1
-# 300 x 300 pinhole cameras in front of the arm (= station.cameras.DEFAULT_RIGS["ur5e"]): both 1.0 m from the
-# fixation point (0.379, 0.126, 0.318) m, the centre of the LEDs over the straight path and the
-# exploration poses, 12 deg above it and +-14 deg to either side (baseline 0.474 m); fx = fy =
-# 590 px, the largest focal length, in steps of 10 px, that keeps every LED 25 px inside both
-# images at all those poses. The left camera is on the -y side.
+# 300 x 300 pinhole cameras in front of the arm, on its +y side (= station.cameras.DEFAULT_RIGS
+# ["ur5e"]): 0.554 m high, both 1.035 m from (0.397, 0.231, 0.313) m, the centre of the LEDs
+# over the straight path and the exploration poses, baseline 0.417 m, vergence 22 deg; fx =
+# fy = 620 px. Their directions and the focal length keep every LED >= 25 px inside both
+# images at all those poses and put the goal where plain IBVS overshoots out of the image
+# (models/README.md, "UR5e cameras"). The left camera is on the -y side.
 cameras:
   - name: left
     width: 300
     height: 300
-    focal_length_px: 590.0
-    xyz: [1.328, -0.111, 0.526]
-    rpy: [-1.7803, 0.0, 1.3261]
+    focal_length_px: 620.0
+    xyz: [1.386, 0.419, 0.554]
+    rpy: [-1.8578, 0.0, 1.7589]
   - name: right
     width: 300
     height: 300
-    focal_length_px: 590.0
-    xyz: [1.328, 0.363, 0.526]
-    rpy: [-1.7803, 0.0, 1.8155]
+    focal_length_px: 620.0
+    xyz: [1.225, 0.804, 0.554]
+    rpy: [-1.8752, 0.0, 2.1582]
 jacobian: rls
 features:
   source: projected
