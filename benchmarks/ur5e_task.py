@@ -18,14 +18,18 @@ Drake loop:
   sees them); the first time an LED leaves an image, and the smallest margin;
 * the smallest distance between two LED centres in either image along the path and at the
   exploration poses (an LED sphere is ~5 px in radius: centres closer than ~11 px hide part
-  of one LED behind the other and pull its rendered centroid off);
+  of one LED behind the other and pull its rendered centroid off), and the LED image radius;
+* the lowest elbow, wrist or flange frame above the floor, along the path and at the
+  exploration poses;
 * with ``--render``: the arm and the gripper rendered by ``RenderEngineVtk`` with the two
   cameras at eleven poses of the straight path (the initial pose, every tenth of the path,
   the goal) and at the twelve exploration poses, the LEDs extracted as the diagram's
   rendered features are, and compared with their projections (which LEDs are found, how far
   each centroid is from the projected centre).
 
-Writes ``benchmarks/results/ur5e_task.json``::
+``--scenario NAME|FILE`` measures the poses and cameras of another scenario instead (a
+candidate task or rig, e.g. from ``ur5e_rig_search.py``). Writes
+``benchmarks/results/ur5e_task.json``::
 
     python benchmarks/ur5e_task.py --render
 """
@@ -326,7 +330,11 @@ def rendered_summary(rows: list[dict]) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
+    parser.add_argument(
+        "--output",
+        type=Path,
+        help=f"JSON path (default: {DEFAULT_OUTPUT.name}, with --scenario ur5e_task_STEM.json)",
+    )
     parser.add_argument(
         "--render",
         action="store_true",
@@ -352,8 +360,12 @@ def main() -> None:
         result["rendered"] = rows
         result["rendered_summary"] = rendered_summary(rows)
     print(json.dumps(result, indent=1))
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(result, indent=1) + "\n")
+    output = args.output
+    if output is None and args.scenario is not None:
+        output = DEFAULT_OUTPUT.with_name(f"ur5e_task_{Path(args.scenario).stem}.json")
+    output = output or DEFAULT_OUTPUT
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(result, indent=1) + "\n")
 
 
 if __name__ == "__main__":
