@@ -18,7 +18,6 @@ from drake_ibvs.station import robot as R
 from drake_ibvs.station import ur5e as U
 from drake_ibvs.station.arms import UR5E
 from drake_ibvs.station.cameras import DEFAULT_RIGS
-from drake_ibvs.station.feature_source import goal_features
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 
 # Universal Robots' published UR5e values, typed again here so that the constants are checked.
@@ -204,11 +203,16 @@ def test_rendered_start_image_shows_every_led_in_both_cameras():
     LEDs in both images (nothing of the arm or the gripper hides one), each within 1 px of
     its projected centre."""
     scenario = load_scenario("ur5e-case1").with_overrides({"features": {"source": "rendered"}})
-    station = make_station(scenario)
-    seen = goal_features(station, np.asarray(scenario.initial_q), scenario.features, 0.1)
+    station = make_station(scenario)  # the plant starts at initial_q
+    context = station.CreateDefaultContext()
+    images = [
+        sensor.color_image_output_port().Eval(sensor.GetMyContextFromRoot(context)).data
+        for sensor in station.sensors
+    ]
+    seen, visibility = station.feature_source.extract(*images)
     leds = R.led_positions_from_q(U.UR5E_INITIAL_Q, UR5E)
     projected = np.concatenate([camera.project(leds)[0].ravel() for camera in station.cameras])
-    assert np.all(np.isfinite(seen))
+    np.testing.assert_array_equal(visibility, 1.0)
     np.testing.assert_allclose(seen, projected, atol=1.0)
 
 
