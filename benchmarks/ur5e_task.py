@@ -25,13 +25,15 @@ Drake loop:
   cameras at eleven poses of the straight path (the initial pose, every tenth of the path,
   the goal) and at the twelve exploration poses, the LEDs extracted as the diagram's
   rendered features are, and compared with their projections (which LEDs are found, how far
-  each centroid is from the projected centre).
+  each centroid is from the projected centre);
+* with ``--random-tasks N``: which LEDs are found, rendered so, at the start and the goal of
+  the UR5e random tasks 0 .. N-1.
 
 ``--scenario NAME|FILE`` measures the poses and cameras of another scenario instead (a
 candidate task or rig, e.g. from ``ur5e_rig_search.py``). Writes
 ``benchmarks/results/ur5e_task.json``::
 
-    python benchmarks/ur5e_task.py --render
+    python benchmarks/ur5e_task.py --render --random-tasks 20
 """
 
 from __future__ import annotations
@@ -250,14 +252,10 @@ def measure(
     }
 
 
-def render_check(
-    configs=UR5E_CAMERAS,
-    q0: np.ndarray = UR5E_INITIAL_Q,
-    q1: np.ndarray = UR5E_GOAL_Q,
-    path_poses: int = 11,
-    path_steps: int = 60,
-) -> list[dict]:
-    """Rendered LEDs vs their projections along the path and at the exploration poses."""
+def renderer(configs=UR5E_CAMERAS):
+    """A function q -> ((4M,) extracted features, (2M,) bool seen) of the scene rendered by
+    ``RenderEngineVtk`` (arm, gripper, work cell) with these cameras, the LEDs extracted as
+    the diagram's rendered features are (each image judged alone)."""
     from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
@@ -268,7 +266,6 @@ def render_check(
         make_rgbd_sensor,
     )
 
-    cameras = rig(configs)
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robot = add_robot(plant, UR5E, add_workcell=True)
@@ -276,7 +273,7 @@ def render_check(
     scene_graph.AddRenderer("renderer", MakeRenderEngineVtk(RenderEngineVtkParams()))
     sensors = [
         builder.AddSystem(make_rgbd_sensor(cam, scene_graph.world_frame_id(), "renderer"))
-        for cam in cameras.cameras
+        for cam in rig(configs).cameras
     ]
     for sensor in sensors:
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
@@ -284,6 +281,28 @@ def render_check(
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
     extractor = StereoFeatureExtractor(LED_COLORS, PERIOD)
+
+    def render(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        plant.SetPositions(plant_context, robot.arm, np.asarray(q, float))
+        images = [
+            s.color_image_output_port().Eval(s.GetMyContextFromRoot(context)).data for s in sensors
+        ]
+        found, seen = extractor.extract(*images)
+        return found, seen.astype(bool)
+
+    return render
+
+
+def render_check(
+    configs=UR5E_CAMERAS,
+    q0: np.ndarray = UR5E_INITIAL_Q,
+    q1: np.ndarray = UR5E_GOAL_Q,
+    path_poses: int = 11,
+    path_steps: int = 60,
+) -> list[dict]:
+    """Rendered LEDs vs their projections along the path and at the exploration poses."""
+    cameras = rig(configs)
+    render = renderer(configs)
     _, qs = screw_path(q0, q1, path_steps)
     fractions = np.linspace(0.0, 1.0, path_poses)
     poses = [(f"path {f:.2f}", qs[int(round(f * path_steps))]) for f in fractions]
@@ -293,25 +312,44 @@ def render_check(
     ]
     rows = []
     for pose, q in poses:
-        plant.SetPositions(plant_context, robot.arm, q)
-        images = [
-            s.color_image_output_port().Eval(s.GetMyContextFromRoot(context)).data for s in sensors
-        ]
-        found, seen = extractor.extract(*images)
-        projected = features(cameras, q)
-        error = np.linalg.norm((found - projected).reshape(-1, 2), axis=1)  # (2M,)
-        seen = seen.astype(bool)
+        found, seen = render(q)
+        error = np.linalg.norm((found - features(cameras, q)).reshape(-1, 2), axis=1)  # (2M,)
         rows.append(
             {
                 "pose": pose,
                 "leds_found": int(seen.sum()),
-                "leds_missing": [
-                    f"{('left', 'right')[i // 5]} led{i % 5}" for i in np.flatnonzero(~seen)
-                ],
+                "leds_missing": _missing(seen),
                 "max_centroid_error_px": float(error[seen].max()) if seen.any() else None,
             }
         )
     return rows
+
+
+def _missing(seen: np.ndarray) -> list[str]:
+    m = len(seen) // 2
+    return [f"{('left', 'right')[i // m]} led{i % m}" for i in np.flatnonzero(~seen)]
+
+
+def random_tasks_check(count: int) -> dict:
+    """The rendered LEDs at the start and the goal of the UR5e random tasks 0 .. count - 1
+    (``drake-ibvs simulate random-N --robot ur5e``, drawn around ``ur5e-case1``)."""
+    from drake_ibvs.diagram.tasks import load_task
+
+    render = renderer(DEFAULT_RIGS["ur5e"])
+    rows = []
+    for n in range(count):
+        task = load_task(f"random-{n}", robot="ur5e")
+        seen = [render(q)[1] for q in (task.initial_q, task.goal_q)]
+        rows.append(
+            {
+                "task": task.name,
+                "description": task.description,
+                "leds_missing_initial": _missing(seen[0]),
+                "leds_missing_goal": _missing(seen[1]),
+            }
+        )
+    whole = [not (row["leds_missing_initial"] or row["leds_missing_goal"]) for row in rows]
+    return {"tasks": rows, "tasks_with_every_led_at_both_ends": int(sum(whole))}
 
 
 def rendered_summary(rows: list[dict]) -> dict:
@@ -341,6 +379,13 @@ def main() -> None:
         help="also render the LEDs along the path and at the exploration poses (RenderEngineVtk)",
     )
     parser.add_argument(
+        "--random-tasks",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also render the start and the goal of the UR5e random tasks 0 .. N-1",
+    )
+    parser.add_argument(
         "--scenario",
         help="take the poses and cameras of this scenario (built-in name or YAML path) instead "
         "of the station's UR5e task and rig, to judge a candidate",
@@ -359,6 +404,8 @@ def main() -> None:
         rows = render_check(configs, q0, q1)
         result["rendered"] = rows
         result["rendered_summary"] = rendered_summary(rows)
+    if args.random_tasks:
+        result["random_tasks_rendered"] = random_tasks_check(args.random_tasks)
     print(json.dumps(result, indent=1))
     output = args.output
     if output is None and args.scenario is not None:
