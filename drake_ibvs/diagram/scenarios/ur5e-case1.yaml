@@ -5,12 +5,13 @@
 #
 # The knot LED (LED 0) moves 333 mm and the gripper turns 69.7 deg (the paper's case 1: 366 mm,
 # 71 deg at the PUMA's wrist centre) about an axis 25 deg from its approach axis, which points
-# at the cameras at both ends (within 18 deg) and itself turns 28 deg. Along the straight screw path between the two tool poses
-# every LED stays >= 28 px inside both images (25.7 px at the exploration poses), two LED
-# centres stay >= 14.3 px apart, the elbow and the wrist stay bent (|sin q3| >= 0.62,
-# |sin q5| >= 0.55, manipulability >= 0.0164 m^3) and every joint >= 0.67 rad inside its
-# limit. Rendered, the five LEDs are found in both images at the start, along the path, at
-# the goal and at the twelve exploration poses, each within 0.33 px of its projected centre.
+# at the cameras at both ends (within 18 deg) and itself turns 28 deg. Along the straight
+# screw path between the two tool poses every LED stays >= 28 px inside both images (25.7 px
+# at the exploration poses), two LED centres stay >= 14.3 px apart, the elbow and the wrist
+# stay bent (|sin q3| >= 0.62, |sin q5| >= 0.55, manipulability >= 0.0164 m^3) and every
+# joint >= 0.67 rad inside its limit. Rendered, the five LEDs are found in both images at the
+# start, along the path, at the goal and at the twelve exploration poses, each within 0.33 px
+# of its projected centre.
 #
 # Goal image and calibration correspondences as in paper-case1.
 #
