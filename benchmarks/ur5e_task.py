@@ -18,16 +18,22 @@ Drake loop:
   sees them); the first time an LED leaves an image, and the smallest margin;
 * the smallest distance between two LED centres in either image along the path and at the
   exploration poses (an LED sphere is ~5 px in radius: centres closer than ~11 px hide part
-  of one LED behind the other and pull its rendered centroid off);
+  of one LED behind the other and pull its rendered centroid off), and the LED image radius;
+* the lowest elbow, wrist or flange frame above the floor, along the path and at the
+  exploration poses;
 * with ``--render``: the arm and the gripper rendered by ``RenderEngineVtk`` with the two
   cameras at eleven poses of the straight path (the initial pose, every tenth of the path,
   the goal) and at the twelve exploration poses, the LEDs extracted as the diagram's
   rendered features are, and compared with their projections (which LEDs are found, how far
-  each centroid is from the projected centre).
+  each centroid is from the projected centre);
+* with ``--random-tasks N``: which LEDs are found, rendered so, at the start and the goal of
+  the UR5e random tasks 0 .. N-1.
 
-Writes ``benchmarks/results/ur5e_task.json``::
+``--scenario NAME|FILE`` measures the poses and cameras of another scenario instead (a
+candidate task or rig, e.g. from ``ur5e_rig_search.py``). Writes
+``benchmarks/results/ur5e_task.json``::
 
-    python benchmarks/ur5e_task.py --render
+    python benchmarks/ur5e_task.py --render --random-tasks 20
 """
 
 from __future__ import annotations
@@ -41,7 +47,12 @@ from scipy.spatial.transform import Rotation
 
 from drake_ibvs.station.arms import UR5E
 from drake_ibvs.station.cameras import DEFAULT_RIGS
-from drake_ibvs.station.robot import KNOT_LED, LED_POSITIONS_GRIPPER, led_positions_from_q
+from drake_ibvs.station.robot import (
+    KNOT_LED,
+    LED_POSITIONS_GRIPPER,
+    LED_RADIUS,
+    led_positions_from_q,
+)
 from drake_ibvs.station.ur5e import UR5E_GOAL_Q, UR5E_INITIAL_Q, UR5E_JOINT_LIMITS
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 
@@ -52,11 +63,12 @@ PERIOD = 0.1
 EXPLORATION_RAD = 0.1
 
 
-def rig() -> CameraRig:
+def rig(configs=UR5E_CAMERAS) -> CameraRig:
+    """The true stereo rig of the camera configurations (``PinholeCameraConfig``)."""
     return CameraRig(
         [
             PinholeCamera.from_pose(c.width, c.height, c.focal_length_px, c.xyz, c.rpy)
-            for c in UR5E_CAMERAS
+            for c in configs
         ]
     )
 
@@ -77,6 +89,19 @@ def min_separation_px(cameras: CameraRig, leds_W: np.ndarray) -> float:
     distance = np.linalg.norm(uv[..., :, None, :] - uv[..., None, :, :], axis=-1)
     upper = np.triu_indices(leds_W.shape[1], 1)
     return float(distance[..., upper[0], upper[1]].min())
+
+
+def led_radius_px(cameras: CameraRig, leds_W: np.ndarray) -> tuple[float, float]:
+    """Smallest and largest image radius (px) of an LED sphere over poses (..., M, 3)."""
+    _, depth = cameras.project(np.asarray(leds_W).reshape(-1, 3))
+    focal = np.array([c.fx for c in cameras.cameras])[:, None]
+    radius = focal * LED_RADIUS / depth
+    return float(radius.min()), float(radius.max())
+
+
+def lowest_joint_height_m(qs: np.ndarray) -> float:
+    """Lowest height above the floor (m) of the DH frame origins 2-6 (elbow to flange)."""
+    return float(min(UR5E.forward_kinematics(q, n)[2, 3] for q in qs for n in range(2, 7)))
 
 
 def exploration_poses(q0: np.ndarray) -> list[np.ndarray]:
@@ -167,9 +192,16 @@ def plain_ibvs(cameras: CameraRig, q0, q_goal, delay: int, duration: float) -> d
     }
 
 
-def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
-    cameras = rig()
-    q0, q1 = UR5E_INITIAL_Q, UR5E_GOAL_Q
+def measure(
+    configs=UR5E_CAMERAS,
+    q0: np.ndarray = UR5E_INITIAL_Q,
+    q1: np.ndarray = UR5E_GOAL_Q,
+    path_steps: int = 60,
+    duration: float = 10.0,
+) -> dict:
+    """The task's kinematic facts (module docstring) with these cameras and poses."""
+    cameras = rig(configs)
+    q0, q1 = np.asarray(q0, float), np.asarray(q1, float)
     T0, T1 = UR5E.forward_kinematics(q0), UR5E.forward_kinematics(q1)
     leds0, leds1 = led_positions_from_q(q0, UR5E), led_positions_from_q(q1, UR5E)
     poses, qs = screw_path(q0, q1, path_steps)
@@ -199,6 +231,10 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
             "straight_path": min_separation_px(cameras, path_leds),
             "exploration": min_separation_px(cameras, exploration),
         },
+        "led_radius_px": {
+            "straight_path": led_radius_px(cameras, path_leds),
+            "exploration": led_radius_px(cameras, exploration),
+        },
         "path_steps": path_steps,
         "path_ik_matches_goal_rad": float(np.abs(qs[-1] - q1).max()),
         "path_min_manipulability": float(min(manipulability)),
@@ -206,14 +242,20 @@ def measure(path_steps: int = 60, duration: float = 10.0) -> dict:
         "path_min_abs_sin_q3": float(np.abs(np.sin(qs[:, 2])).min()),
         "path_min_abs_sin_q5": float(np.abs(np.sin(qs[:, 4])).min()),
         "path_min_distance_to_limits_rad": float(np.min(np.minimum(qs - lower, upper - qs))),
+        "lowest_joint_height_m": {
+            "straight_path": lowest_joint_height_m(qs),
+            "exploration": lowest_joint_height_m(np.array(exploration_poses(q0))),
+        },
         "plain_ibvs": [plain_ibvs(cameras, q0, q1, delay, duration) for delay in (0, 1)],
         "gain_per_s": GAIN,
         "period_s": PERIOD,
     }
 
 
-def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
-    """Rendered LEDs vs their projections along the path and at the exploration poses."""
+def renderer(configs=UR5E_CAMERAS):
+    """A function q -> ((4M,) extracted features, (2M,) bool seen) of the scene rendered by
+    ``RenderEngineVtk`` (arm, gripper, work cell) with these cameras, the LEDs extracted as
+    the diagram's rendered features are (each image judged alone)."""
     from pydrake.geometry import MakeRenderEngineVtk, RenderEngineVtkParams
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
@@ -224,7 +266,6 @@ def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
         make_rgbd_sensor,
     )
 
-    cameras = rig()
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
     robot = add_robot(plant, UR5E, add_workcell=True)
@@ -232,7 +273,7 @@ def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
     scene_graph.AddRenderer("renderer", MakeRenderEngineVtk(RenderEngineVtkParams()))
     sensors = [
         builder.AddSystem(make_rgbd_sensor(cam, scene_graph.world_frame_id(), "renderer"))
-        for cam in cameras.cameras
+        for cam in rig(configs).cameras
     ]
     for sensor in sensors:
         builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
@@ -240,59 +281,138 @@ def render_check(path_poses: int = 11, path_steps: int = 60) -> list[dict]:
     context = diagram.CreateDefaultContext()
     plant_context = plant.GetMyMutableContextFromRoot(context)
     extractor = StereoFeatureExtractor(LED_COLORS, PERIOD)
-    _, qs = screw_path(UR5E_INITIAL_Q, UR5E_GOAL_Q, path_steps)
-    fractions = np.linspace(0.0, 1.0, path_poses)
-    poses = [(f"path {f:.2f}", qs[int(round(f * path_steps))]) for f in fractions]
-    poses += [
-        (f"exploration q{i // 2 + 1} {'+-'[i % 2]}0.1", q)
-        for i, q in enumerate(exploration_poses(UR5E_INITIAL_Q))
-    ]
-    rows = []
-    for pose, q in poses:
-        plant.SetPositions(plant_context, robot.arm, q)
+
+    def render(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        plant.SetPositions(plant_context, robot.arm, np.asarray(q, float))
         images = [
             s.color_image_output_port().Eval(s.GetMyContextFromRoot(context)).data for s in sensors
         ]
         found, seen = extractor.extract(*images)
-        projected = features(cameras, q)
-        error = np.linalg.norm((found - projected).reshape(-1, 2), axis=1)  # (2M,)
-        seen = seen.astype(bool)
+        return found, seen.astype(bool)
+
+    return render
+
+
+def render_check(
+    configs=UR5E_CAMERAS,
+    q0: np.ndarray = UR5E_INITIAL_Q,
+    q1: np.ndarray = UR5E_GOAL_Q,
+    path_poses: int = 11,
+    path_steps: int = 60,
+) -> list[dict]:
+    """Rendered LEDs vs their projections along the path and at the exploration poses."""
+    cameras = rig(configs)
+    render = renderer(configs)
+    _, qs = screw_path(q0, q1, path_steps)
+    fractions = np.linspace(0.0, 1.0, path_poses)
+    poses = [(f"path {f:.2f}", qs[int(round(f * path_steps))]) for f in fractions]
+    poses += [
+        (f"exploration q{i // 2 + 1} {'+-'[i % 2]}0.1", q)
+        for i, q in enumerate(exploration_poses(q0))
+    ]
+    rows = []
+    for pose, q in poses:
+        found, seen = render(q)
+        error = np.linalg.norm((found - features(cameras, q)).reshape(-1, 2), axis=1)  # (2M,)
         rows.append(
             {
                 "pose": pose,
                 "leds_found": int(seen.sum()),
-                "leds_missing": [
-                    f"{('left', 'right')[i // 5]} led{i % 5}" for i in np.flatnonzero(~seen)
-                ],
+                "leds_missing": _missing(seen),
                 "max_centroid_error_px": float(error[seen].max()) if seen.any() else None,
             }
         )
     return rows
 
 
+def _missing(seen: np.ndarray) -> list[str]:
+    m = len(seen) // 2
+    return [f"{('left', 'right')[i // m]} led{i % m}" for i in np.flatnonzero(~seen)]
+
+
+def random_tasks_check(count: int) -> dict:
+    """The rendered LEDs at the start and the goal of the UR5e random tasks 0 .. count - 1
+    (``drake-ibvs simulate random-N --robot ur5e``, drawn around ``ur5e-case1``)."""
+    from drake_ibvs.diagram.tasks import load_task
+
+    render = renderer(DEFAULT_RIGS["ur5e"])
+    rows = []
+    for n in range(count):
+        task = load_task(f"random-{n}", robot="ur5e")
+        seen = [render(q)[1] for q in (task.initial_q, task.goal_q)]
+        rows.append(
+            {
+                "task": task.name,
+                "description": task.description,
+                "leds_missing_initial": _missing(seen[0]),
+                "leds_missing_goal": _missing(seen[1]),
+            }
+        )
+    whole = [not (row["leds_missing_initial"] or row["leds_missing_goal"]) for row in rows]
+    return {"tasks": rows, "tasks_with_every_led_at_both_ends": int(sum(whole))}
+
+
+def rendered_summary(rows: list[dict]) -> dict:
+    """Per pose set (straight path, exploration): poses with all ten LEDs, largest error."""
+    summary = {}
+    for key, prefix in (("straight_path", "path"), ("exploration", "exploration")):
+        chosen = [row for row in rows if row["pose"].startswith(prefix)]
+        errors = [row["max_centroid_error_px"] for row in chosen if row["leds_found"]]
+        summary[key] = {
+            "poses": len(chosen),
+            "poses_with_every_led_found": sum(row["leds_found"] == 10 for row in chosen),
+            "max_centroid_error_px": max(errors) if errors else None,
+        }
+    return summary
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
+    parser.add_argument(
+        "--output",
+        type=Path,
+        help=f"JSON path (default: {DEFAULT_OUTPUT.name}, with --scenario ur5e_task_STEM.json)",
+    )
     parser.add_argument(
         "--render",
         action="store_true",
         help="also render the LEDs along the path and at the exploration poses (RenderEngineVtk)",
     )
+    parser.add_argument(
+        "--random-tasks",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also render the start and the goal of the UR5e random tasks 0 .. N-1",
+    )
+    parser.add_argument(
+        "--scenario",
+        help="take the poses and cameras of this scenario (built-in name or YAML path) instead "
+        "of the station's UR5e task and rig, to judge a candidate",
+    )
     args = parser.parse_args()
-    result = measure()
+    configs, q0, q1 = UR5E_CAMERAS, UR5E_INITIAL_Q, UR5E_GOAL_Q
+    if args.scenario is not None:
+        from drake_ibvs.diagram.scenario import load_scenario
+
+        scenario = load_scenario(args.scenario)
+        configs = DEFAULT_RIGS["ur5e"] if scenario.cameras is None else scenario.cameras
+        q0, q1 = np.asarray(scenario.initial_q), np.asarray(scenario.goal_q)
+    result = measure(configs, q0, q1)
+    result["cameras"] = [c.as_dict() for c in configs]
     if args.render:
-        rows = render_check()
+        rows = render_check(configs, q0, q1)
         result["rendered"] = rows
-        result["rendered_summary"] = {
-            "poses": len(rows),
-            "poses_with_every_led_found": sum(row["leds_found"] == 10 for row in rows),
-            "max_centroid_error_px": max(
-                row["max_centroid_error_px"] for row in rows if row["leds_found"]
-            ),
-        }
+        result["rendered_summary"] = rendered_summary(rows)
+    if args.random_tasks:
+        result["random_tasks_rendered"] = random_tasks_check(args.random_tasks)
     print(json.dumps(result, indent=1))
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(json.dumps(result, indent=1) + "\n")
+    output = args.output
+    if output is None and args.scenario is not None:
+        output = DEFAULT_OUTPUT.with_name(f"ur5e_task_{Path(args.scenario).stem}.json")
+    output = output or DEFAULT_OUTPUT
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(json.dumps(result, indent=1) + "\n")
 
 
 if __name__ == "__main__":
