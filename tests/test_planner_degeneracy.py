@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from drake_ibvs.cli import main
 from drake_ibvs.geometry import DrakeIbvsError, plan_trajectory
+from drake_ibvs.geometry.degeneracy import HALF_TURN_WARN_DEG, check_half_turn
 from drake_ibvs.geometry.planner import MAX_MOTION_POINTS, _spread_subset
 from drake_ibvs.testing.synthetic_tasks import PlanningTask, StereoRig, random_task
 
@@ -268,3 +269,50 @@ def test_half_turns_are_refused_and_near_half_turns_warned(tmp_path, capsys) -> 
     short = random_task(np.random.default_rng([7, 2]), rotation_deg=(179.5, 179.5))
     plan = plan_trajectory(**short.plan_arguments())
     np.testing.assert_allclose(plan.views, short.true_views(6), atol=1e-6)
+
+
+def test_the_half_turn_check_uses_the_angles_interval() -> None:
+    """A turn whose interval theta + 2.6 sd reaches 180 deg is warned at any estimate; the
+    fixed thresholds hold without a standard deviation; exact images are not warned."""
+    warning = check_half_turn(np.deg2rad(150.0), "general", 0.5, np.deg2rad(15.0))
+    assert len(warning) == 1 and "near a half turn" in warning[0] and "+- 15.0" in warning[0]
+    assert check_half_turn(np.deg2rad(150.0), "general", 0.5, np.deg2rad(2.0)) == []
+    assert check_half_turn(np.deg2rad(150.0), "general", 0.5) == []
+    assert check_half_turn(np.deg2rad(150.0), "general", 0.0, np.deg2rad(15.0)) == []
+    assert check_half_turn(np.deg2rad(165.0), "general", 0.5, np.deg2rad(1.0))
+    with pytest.raises(DrakeIbvsError, match="half turn"):
+        check_half_turn(np.deg2rad(178.0), "general", 0.5, np.deg2rad(1.0))
+
+
+def test_a_half_turn_estimated_well_short_of_it_is_warned(tmp_path, capsys) -> None:
+    """A half turn at +-3 px estimated at 154 deg, below the fixed warning threshold: its
+    interval reaches 180 deg, so the plan says the sense of the turn is not fixed."""
+    task = random_task(np.random.default_rng([7, 5]), rotation_deg=(180.0, 180.0))
+    plan = plan_trajectory(**task.plan_arguments(3.0, np.random.default_rng([8, 5])))
+    assert np.rad2deg(plan.rotation_angle) < HALF_TURN_WARN_DEG
+    assert any("near a half turn" in warning for warning in plan.warnings)
+    document = task.to_plan_input(3.0, np.random.default_rng([8, 5]), rounding=False)
+    status, result, err = _cli_status(tmp_path, capsys, document)
+    assert status == 0 and any("near a half turn" in w for w in result["warnings"])
+    assert "warning: the gripper turns by" in err
+
+
+def test_a_half_turn_is_planned_one_way_round_or_refused() -> None:
+    """At exactly 180 deg the turn about the axis a and about -a is one motion, seen in the
+    same pixels, and both ways round are straight-path plans that differ in between: a plan
+    is right when it is close to one of them."""
+    for index in range(6):
+        task = random_task(np.random.default_rng([7, index]), rotation_deg=(180.0, 180.0))
+        reverse = replace(task, axis=-task.axis)
+        senses = [task.true_views(6), reverse.true_views(6)]
+        np.testing.assert_allclose(senses[0][-1], senses[1][-1], atol=1e-9)
+        assert np.linalg.norm(senses[0][3] - senses[1][3], axis=-1).mean() > 1.0
+        arguments = task.plan_arguments(1.0, np.random.default_rng([8, index]))
+        try:
+            plan = plan_trajectory(**arguments)
+        except DrakeIbvsError as error:
+            assert "half turn" in str(error)
+            continue
+        assert any("near a half turn" in warning for warning in plan.warnings)
+        errors = [np.linalg.norm(plan.views - truth, axis=-1).mean() for truth in senses]
+        assert min(errors) < 10.0

@@ -256,12 +256,24 @@ def input_degeneracy_warnings(recon: Reconstruction) -> list[str]:
 #: more than 10 px off were estimated at 164-179 deg (benchmarks/README.md).
 HALF_TURN_WARN_DEG = 160.0
 HALF_TURN_REFUSE_DEG = 177.0
+#: The sense of the turn is fixed by the images only where the angle's interval stays clear
+#: of a half turn: a turn of 180 - d deg and one of 180 + d deg the other way round reach the
+#: same goal. A plan whose theta + HALF_TURN_SENSE_Z sd reaches 180 deg (sd: the fit's
+#: standard deviation of theta; 2.576, the two-sided 99 % point) gets the half-turn warning
+#: at any estimated angle: at +-1 px, exact half turns were estimated as low as 160 deg.
+HALF_TURN_SENSE_Z = 2.576
 
 
-def check_half_turn(theta: float, kind: str, recon: Reconstruction) -> list[str]:
-    """Refuse or warn about an estimated rotation `theta` (rad) near a half turn."""
+def check_half_turn(
+    theta: float, kind: str, epipolar_rms_px: float, theta_sd: float = float("nan")
+) -> list[str]:
+    """Refuse or warn about an estimated rotation `theta` (rad) near a half turn.
+
+    `theta_sd` (rad) is the fit's standard deviation of theta, NaN when the method has none;
+    `epipolar_rms_px` tells exact images (no noise, the estimate is exact) from noisy ones.
+    """
     degrees = float(np.rad2deg(theta))
-    noisy = recon.epipolar_rms_px > NOISE_FLOOR_PX
+    noisy = epipolar_rms_px > NOISE_FLOOR_PX
     if degrees >= HALF_TURN_REFUSE_DEG and (noisy or kind == "pure_rotation"):
         raise DrakeIbvsError(
             f"the gripper turns by {degrees:.1f} deg, within {180 - HALF_TURN_REFUSE_DEG:.0f} "
@@ -269,10 +281,12 @@ def check_half_turn(theta: float, kind: str, recon: Reconstruction) -> list[str]
             "the goal), nor tell the screw's axis from its line at infinity, so the views are "
             "not determined; plan via an intermediate goal (two turns of about half as much)"
         )
-    if degrees >= HALF_TURN_WARN_DEG and noisy:
+    reach = degrees + HALF_TURN_SENSE_Z * float(np.rad2deg(theta_sd))
+    if noisy and (degrees >= HALF_TURN_WARN_DEG or reach >= 180.0):
+        spread = f" +- {np.rad2deg(theta_sd):.1f} (1 sd)" if np.isfinite(theta_sd) else ""
         return [
-            f"the gripper turns by {degrees:.1f} deg, near a half turn: the images barely fix "
-            "which way round it turns, so the views may turn the other way or be far off; "
-            "plan via an intermediate goal (two smaller turns)"
+            f"the gripper turns by {degrees:.1f}{spread} deg, near a half turn: the images "
+            "barely fix which way round it turns, so the views may turn the other way or be "
+            "far off; plan via an intermediate goal (two smaller turns)"
         ]
     return []

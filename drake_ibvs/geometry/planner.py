@@ -179,6 +179,10 @@ def plan_trajectory(
     object.__setattr__(result, "views", synthesized)
     object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
     _attach_uncertainty(result, result._estimate, np.arange(views + 1) / views)
+    half_turn = check_half_turn(
+        result.rotation_angle, result._screw.kind, result.epipolar_rms_px, result.rotation_angle_sd
+    )
+    object.__setattr__(result, "warnings", result.warnings + tuple(half_turn))
     return result
 
 
@@ -252,7 +256,6 @@ def _plan(
     estimate = _estimate_from_subset(recon, method, knot_index)
     screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
     warnings += estimate.warnings
-    warnings += check_half_turn(screw.theta, screw.kind, recon)
     if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
         warnings.append(
             "the motion is a pure rotation, which does not fix the plane at infinity: the "
