@@ -96,6 +96,34 @@ def test_linearised_view_spread_matches_sampling(task) -> None:
     np.testing.assert_allclose(linear, spread, rtol=0.1)
 
 
+def test_other_fits_of_the_search_widen_the_angle_by_their_likelihood(task) -> None:
+    """A near-tie at another angle adds its spread to the angle's variance; a fit the pixels
+    reject, or one at the same angle, adds nothing."""
+    import copy
+
+    from drake_ibvs.geometry import bundle_estimator
+
+    args = _noisy(task, 0.5)
+    images = np.stack([args["initial"], args["goal"], *args["extra_poses"]])
+    covariance = bundle_estimator.estimate_bundle(
+        reconstruct(images, args["calibration"])
+    ).uncertainty.__self__
+    linear = covariance.with_alternatives([]).angle_sd
+    x = covariance.parameters
+    turned = x.copy()
+    turned[8:11] *= 1.2  # the same fit turned 20 % further: the pixels reject it
+    assert covariance.with_alternatives([turned]).angle_sd == pytest.approx(linear, rel=1e-9)
+    assert covariance.with_alternatives([x.copy()]).angle_sd == pytest.approx(linear, rel=1e-9)
+    # the same two fits where the pixels cannot tell them apart (equal costs): a mixture of
+    # two equally likely modes, the variance grows by half the squared difference
+    tie = copy.copy(covariance)
+    tie.problem = copy.copy(covariance.problem)
+    tie.problem.evaluate_batch = lambda x, with_jacobian: np.zeros((len(x), 3))
+    difference = np.linalg.norm(turned[8:11]) - np.linalg.norm(x[8:11])
+    expected = np.sqrt(linear**2 + difference**2 / 2)
+    assert tie.with_alternatives([turned]).angle_sd == pytest.approx(expected, rel=1e-9)
+
+
 def test_a_large_uncertainty_warns() -> None:
     calm = PlanUncertainty(np.deg2rad(30.0), np.array([0.5, 1.0]), 0.5)
     assert uncertainty_warning(calm) is None  # a large angle sd alone does not warn

@@ -224,7 +224,14 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
             "the views well, so the plan may be far off; check the correspondences or give "
             "extra_poses",
         )
+    kept = model
     model, covariance = _unbiased(model, recon, canonical, scene_points, prior_weight, frame_prior)
+    alternatives = [
+        model_parameters(fit)
+        for fit in finals
+        if fit is not kept and is_admissible(fit, canonical, scene_points)
+    ]
+    covariance = covariance.with_alternatives(alternatives)
     return MotionEstimate(
         H=G @ model.motion(1) @ G.T,
         points=model.projective_points(0) @ G.T,

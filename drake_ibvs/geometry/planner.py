@@ -67,7 +67,8 @@ class PlanResult:
             gripper's image, a turn near 180 deg (:mod:`~drake_ibvs.geometry.degeneracy`),
             a large uncertainty (:mod:`~drake_ibvs.geometry.uncertainty`).
         rotation_angle_sd: standard deviation of rotation_angle (rad) from the covariance
-            of the fit (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
+            of the fit and the spread of the other fits its search found, weighted by their
+            likelihood (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
         view_sd_px: `(views + 1,)` per view, the largest standard deviation (px) of a point's
             position in either image, over the points the motion was fitted to; NaN if the
             method has none.

@@ -9,12 +9,15 @@ J^T J, scaled by the residual variance, is inverted by its pseudo-inverse (the j
 problem has five gauge freedoms of the canonical frame; the angle and the views do not
 depend on them), and the covariance is propagated to the rotation angle |r_1| and to the
 synthesised views by a linearisation (central differences of the view synthesis in the
-model's Euclidean frame, every parameter at once).
+model's Euclidean frame, every parameter at once). The angle's variance also counts the other
+local optima the search found, weighted by their likelihood
+(:meth:`BundleCovariance.with_alternatives`): a linearisation sees one mode only.
 """
 
 from __future__ import annotations
 
 import copy
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -183,6 +186,7 @@ class BundleCovariance:
             )
             normal[-12:, -12:] += reduced
         self.noise_px = float(np.sqrt(square_sum / max(observations - unknowns, 1)))
+        self.alternative_angle_variance = 0.0
         self._pixel_normal = normal
         prior_rows = jacobian[pixel_rows:]
         self.root = self._root(normal + prior_rows.T @ prior_rows)
@@ -204,13 +208,42 @@ class BundleCovariance:
         other.root = self._root(self._pixel_normal)
         return other
 
+    def with_alternatives(self, alternatives: Sequence[np.ndarray]) -> BundleCovariance:
+        """This covariance with the other fits of the search in the angle's spread.
+
+        The search for the plane at infinity ends in several local optima, and the plan
+        keeps one; the others are further modes of the same likelihood. `alternatives`
+        `(N,)` are their parameter vectors (same layout). Each is weighted by its
+        likelihood relative to the kept fit, w = exp(-(c - c_0) / (2 sigma^2)) (c the sum of
+        squares of this problem's residuals, priors included, sigma the noise), and the
+        angle's variance gains sum w (theta - theta_0)^2 / sum w over the kept fit and
+        these, the spread of a mixture of the modes about the kept one. A clear winner adds
+        nothing; near-ties with other angles widen the interval.
+        """
+        other = copy.copy(self)
+        if not len(alternatives):
+            return other
+        x = np.vstack([self.parameters[None], np.asarray(alternatives)])
+        residuals = self.problem.evaluate_batch(x, False)
+        costs = np.sum(residuals**2, axis=1)
+        angles = np.linalg.norm(x[:, 8:11], axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            weights = np.exp(-np.maximum(costs - costs[0], 0.0) / (2.0 * self.noise_px**2))
+        weights = np.where(np.isfinite(weights), weights, 0.0)
+        weights[0] = 1.0
+        spread = float(np.sum(weights * (angles - angles[0]) ** 2) / np.sum(weights))
+        other.alternative_angle_variance = spread if np.isfinite(spread) else 0.0
+        return other
+
     @property
     def angle_sd(self) -> float:
-        """Standard deviation of the rotation angle |r_1| (rad)."""
+        """Standard deviation of the rotation angle |r_1| (rad): the linearised one, and
+        the spread of the other fits (:meth:`with_alternatives`)."""
         r1 = self.parameters[8:11]
         gradient = np.zeros(len(self.root))
         gradient[8:11] = r1 / max(np.linalg.norm(r1), 1e-300)
-        return float(np.linalg.norm(gradient @ self.root))
+        linear = float(np.linalg.norm(gradient @ self.root))
+        return float(np.sqrt(linear**2 + self.alternative_angle_variance))
 
     def plan_uncertainty(self, fractions: np.ndarray, knot_index: int) -> PlanUncertainty:
         """The :class:`PlanUncertainty` of the views at `fractions` `(K,)` of the way."""
