@@ -67,7 +67,8 @@ class PlanResult:
             gripper's image, a turn near 180 deg (:mod:`~drake_ibvs.geometry.degeneracy`),
             a large uncertainty (:mod:`~drake_ibvs.geometry.uncertainty`).
         rotation_angle_sd: standard deviation of rotation_angle (rad) from the covariance
-            of the fit (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
+            of the fit and the spread of the other fits its search found, weighted by their
+            likelihood (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
         view_sd_px: `(views + 1,)` per view, the largest standard deviation (px) of a point's
             position in either image, over the points the motion was fitted to; NaN if the
             method has none.
@@ -179,6 +180,10 @@ def plan_trajectory(
     object.__setattr__(result, "views", synthesized)
     object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
     _attach_uncertainty(result, result._estimate, np.arange(views + 1) / views)
+    half_turn = check_half_turn(
+        result.rotation_angle, result._screw.kind, result.epipolar_rms_px, result.rotation_angle_sd
+    )
+    object.__setattr__(result, "warnings", result.warnings + tuple(half_turn))
     return result
 
 
@@ -252,7 +257,6 @@ def _plan(
     estimate = _estimate_from_subset(recon, method, knot_index)
     screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
     warnings += estimate.warnings
-    warnings += check_half_turn(screw.theta, screw.kind, recon)
     if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
         warnings.append(
             "the motion is a pure rotation, which does not fix the plane at infinity: the "
