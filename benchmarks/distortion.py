@@ -7,7 +7,12 @@ first ``--poses`` poses only, as a plan sees them) and for OpenCV's own distorti
 (``cv2.calibrateCamera`` per camera, then ``undistort_opencv``). Writes
 results/distortion.json.
 
-    python benchmarks/distortion.py [--poses 2 4 8]
+With ``--plans``, also the planner (default method) on every chessboard pair of
+``real_data.py`` (72 pairs, 0 and 6 extra poses), once on the raw pixels and once on pixels
+undistorted by the division model fitted to all of that plan's correspondences (gripper
+points, extra poses and calibration corners): outcomes and angle errors.
+
+    python benchmarks/distortion.py [--poses 2 4 8] [--plans]
 """
 
 from __future__ import annotations
@@ -42,9 +47,87 @@ def epipolar(left: np.ndarray, right: np.ndarray) -> dict[str, float]:
     }
 
 
+def _undistorted(arguments: dict, size: tuple[int, int]) -> tuple[dict, float]:
+    """``plan_trajectory`` arguments with every pixel undistorted by the division model
+    fitted to all of them, and that model's k."""
+    views = [arguments["initial"], arguments["goal"], *arguments.get("extra_poses", ())]
+    calibration = arguments.get("calibration")
+    sides = [
+        np.concatenate(
+            [v[side] for v in views] + ([] if calibration is None else [calibration[side]])
+        )
+        for side in (0, 1)
+    ]
+    k, _, _ = estimate_division_distortion(*sides, size)
+
+    def undistort(points):
+        return undistort_division(np.asarray(points, dtype=float), k, size)
+
+    out = dict(
+        arguments, initial=undistort(arguments["initial"]), goal=undistort(arguments["goal"])
+    )
+    out["extra_poses"] = [undistort(v) for v in arguments.get("extra_poses", ())]
+    if calibration is not None:
+        out["calibration"] = undistort(calibration)
+    return out, k
+
+
+def chessboard_plans() -> dict[str, dict]:
+    """Per (extra poses, pixels): refused, warned, silent, silent > 3 deg and the angle error
+    (median / p90 / max, deg) of the default plan of every chessboard pair."""
+    from drake_ibvs.geometry import plan_trajectory
+    from drake_ibvs.testing import real_data
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from real_data import chessboard_extra_poses
+
+    corners, size = real_data.load_chessboard_corners(CORNERS)
+    rig = real_data.calibrate_chessboard_rig(corners, size)
+    indices = real_data.chessboard_gripper_indices()
+    pairs = [
+        (i, j)
+        for i in range(len(corners))
+        for j in range(i + 1, len(corners))
+        if rig.rotation_deg(i, j) >= 20.0
+    ]
+    table = {}
+    for count in (0, 6):
+        for pixels in ("raw", "division"):
+            errors, refused, warned = [], 0, 0
+            for i, j in pairs:
+                extra = chessboard_extra_poses(count, i, j, len(corners))
+                arguments = real_data.chessboard_plan_arguments(corners, i, j, extra, indices)
+                if pixels == "division":
+                    arguments, _ = _undistorted(arguments, size)
+                try:
+                    plan = plan_trajectory(**arguments)
+                except Exception:  # noqa: BLE001 - a refusal is an outcome
+                    refused += 1
+                    continue
+                error = abs(np.degrees(plan.rotation_angle) - rig.rotation_deg(i, j))
+                warned += bool(plan.warnings)
+                errors.append((error, bool(plan.warnings)))
+            e = np.array([x[0] for x in errors])
+            silent = np.array([not x[1] for x in errors])
+            table[f"{count} extra, {pixels}"] = {
+                "pairs": len(pairs),
+                "refused": refused,
+                "warned": warned,
+                "silent": int(silent.sum()),
+                "silent_over_3_deg": int(np.sum(silent & (e > 3))),
+                "angle_error_deg": [
+                    float(np.median(e)),
+                    float(np.percentile(e, 90)),
+                    float(e.max()),
+                ],
+            }
+    return table
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, nargs="+", default=[2, 4, 8])
+    parser.add_argument("--plans", action="store_true", help="also plan every chessboard pair")
     parser.add_argument(
         "--output", type=Path, default=Path(__file__).parent / "results" / "distortion.json"
     )
@@ -69,6 +152,8 @@ def main() -> int:
         coefficients.append(d.ravel().tolist())
     rows["OpenCV coefficients"] = epipolar(*known)
     result = {"image_size": size, "opencv_coefficients": coefficients, "epipolar": rows}
+    if args.plans:
+        result["plans"] = chessboard_plans()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")
     print(f"{'pixels':32s} {'k':>8s} {'rms px':>8s} {'median':>8s} {'max':>8s}")
@@ -76,6 +161,13 @@ def main() -> int:
         k = f"{row['k']:.4f}" if "k" in row else "-"
         print(
             f"{name:32s} {k:>8s} {row['rms_px']:8.3f} {row['median_px']:8.3f} {row['max_px']:8.3f}"
+        )
+    for name, row in result.get("plans", {}).items():
+        median, p90, worst = row["angle_error_deg"]
+        print(
+            f"{name:16s} refused {row['refused']:2d} warned {row['warned']:2d} silent "
+            f"{row['silent']:2d} (> 3 deg: {row['silent_over_3_deg']:2d}); angle error "
+            f"{median:.2f} / {p90:.2f} / {worst:.1f} deg"
         )
     return 0
 
