@@ -1,0 +1,188 @@
+"""Where the PUMA's own links hide an LED from the paper's cameras: a cheap screen for a
+rendered occlusion scenario (benchmarks/README.md, "occlusion_search.py").
+
+For each task (the paper cases and random-N) the scene is rendered by ``RenderEngineVtk`` with
+the task's two cameras at the initial pose, the twelve exploration poses (each joint out by
++-``amplitude_rad``), ``--path-poses`` poses of the straight path (the knot LED on the segment,
+the rotation on the geodesic, the joint vectors by damped Newton steps from ``initial_q``) and
+the goal; the LEDs are extracted as the diagram's rendered features are (each image alone).
+An LED is *hidden* where its centre projects inside the image but the extractor does not see
+it. A candidate task sees every LED at the start, the exploration poses and the goal, and has
+hidden LEDs along the path::
+
+    python benchmarks/occlusion_search.py --tasks 40
+
+Writes ``benchmarks/results/occlusion_search.json``: per task, the hidden LEDs at each pose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "occlusion_search.json"
+
+
+def straight_path(arm, q0: np.ndarray, q1: np.ndarray, fractions: np.ndarray, knot_G):
+    """(K, 6) joint vectors along the straight path of the knot LED (knot_G: (3,) flange)."""
+    T0, T1 = arm.forward_kinematics(q0), arm.forward_kinematics(q1)
+    knot0, knot1 = T0[:3, :3] @ knot_G + T0[:3, 3], T1[:3, :3] @ knot_G + T1[:3, 3]
+    rotvec = Rotation.from_matrix(T1[:3, :3] @ T0[:3, :3].T).as_rotvec()
+    qs, q = [], np.asarray(q0, float)
+    for t in fractions:
+        R = Rotation.from_rotvec(t * rotvec).as_matrix() @ T0[:3, :3]
+        p = knot0 + t * (knot1 - knot0) - R @ knot_G
+        for _ in range(100):
+            T = arm.forward_kinematics(q)
+            error = np.concatenate(
+                [p - T[:3, 3], Rotation.from_matrix(R @ T[:3, :3].T).as_rotvec()]
+            )
+            if np.linalg.norm(error) < 1e-10:
+                break
+            J = np.empty((6, 6))  # noqa: N806 - (position, rotation) by differences
+            for j in range(6):
+                dq = np.zeros(6)
+                dq[j] = 1e-7
+                Tj = arm.forward_kinematics(q + dq)
+                J[:3, j] = (Tj[:3, 3] - T[:3, 3]) / 1e-7
+                J[3:, j] = Rotation.from_matrix(Tj[:3, :3] @ T[:3, :3].T).as_rotvec() / 1e-7
+            q = q + np.linalg.lstsq(J, error, rcond=None)[0]
+        qs.append(q.copy())
+    return np.array(qs)
+
+
+def renderer(scenario):
+    """q -> (4M,) rendered features, (2M,) seen, (4M,) projected (NaN outside an image)."""
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_ibvs.station.arms import arm_named
+    from drake_ibvs.station.cameras import rig_cameras
+    from drake_ibvs.station.feature_source import add_feature_source
+    from drake_ibvs.station.robot import add_robot, led_positions_from_q
+    from drake_ibvs.vision.pinhole import CameraRig
+
+    arm = arm_named(scenario.robot)
+    cameras = rig_cameras(scenario.robot, scenario.cameras)
+    rig = CameraRig(list(cameras))
+    config = dataclasses.replace(scenario.features, source="rendered")
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+    robot = add_robot(plant, arm)
+    plant.Finalize()
+    source, sensors = add_feature_source(
+        builder, plant, scene_graph, robot, cameras, config, scenario.camera_period
+    )
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+
+    def render(q: np.ndarray):
+        plant.SetPositions(plant_context, robot.arm, np.asarray(q, float))
+        images = [s.color_image_output_port().Eval(s.GetMyContextFromRoot(context)).data
+                  for s in sensors]  # fmt: skip
+        found, seen = source.extract(*images)
+        uv, _ = rig.project(led_positions_from_q(q, arm))
+        inside = rig.in_image(uv, 0.0).reshape(-1)
+        return found, seen.astype(bool), inside
+
+    return render
+
+
+def hidden(seen: np.ndarray, inside: np.ndarray) -> list[str]:
+    """Names of the LEDs inside an image but not seen ("left led3")."""
+    m = len(seen) // 2
+    return [f"{('left', 'right')[i // m]} led{i % m}" for i in np.flatnonzero(inside & ~seen)]
+
+
+def load_pair(name: str):
+    """The task ``name``, or for ``A/B`` the initial pose of task A and the goal of task B."""
+    from drake_ibvs.diagram.tasks import load_task
+
+    if "/" not in name:
+        return load_task(name)
+    first, second = (load_task(part) for part in name.split("/"))
+    return first.replace(name=name, description=name, goal_q=list(second.goal_q))
+
+
+def screen(name: str, path_poses: int, render) -> dict:
+    from drake_ibvs.station.arms import arm_named
+    from drake_ibvs.station.robot import LED_POSITIONS_GRIPPER
+
+    task = load_pair(name)
+    arm = arm_named(task.robot)
+    q0, q1 = np.asarray(task.initial_q, float), np.asarray(task.goal_q, float)
+    amplitude = task.exploration.amplitude_rad
+    fractions = np.linspace(0.0, 1.0, path_poses)
+    knot = LED_POSITIONS_GRIPPER[task.planner.knot_index]
+    path = straight_path(arm, q0, q1, fractions, knot)
+    row: dict = {"task": name, "description": task.description}
+    for label, q in [("initial", q0), ("goal", q1)] + [
+        (f"exploration q{j + 1} {'+-'[k]}", q0 + sign * amplitude * np.eye(6)[j])
+        for j in range(6)
+        for k, sign in enumerate((1.0, -1.0))
+    ]:
+        _, seen, inside = render(q)
+        row.setdefault("ends_and_exploration", {})[label] = {
+            "hidden": hidden(seen, inside),
+            "outside": int((~inside).sum()),
+        }
+    row["path"] = []
+    for f, q in zip(fractions, path, strict=True):
+        _, seen, inside = render(q)
+        row["path"].append(
+            {"fraction": float(f), "hidden": hidden(seen, inside), "outside": int((~inside).sum())}
+        )
+    clean_ends = all(
+        not v["hidden"] and not v["outside"] for v in row["ends_and_exploration"].values()
+    )
+    row["clean_ends"] = clean_ends
+    row["hidden_on_path"] = sum(bool(p["hidden"]) for p in row["path"])
+    row["candidate"] = bool(clean_ends and row["hidden_on_path"])
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tasks", type=int, default=40, help="random tasks 0..N-1 (40)")
+    parser.add_argument("--first", type=int, default=0, help="first random task (0)")
+    parser.add_argument(
+        "--pairs", nargs="+", default=[], help="also tasks A/B: initial pose of A, goal of B"
+    )
+    parser.add_argument("--no-random", action="store_true", help="only the paper cases, pairs")
+    parser.add_argument("--path-poses", type=int, default=21)
+    parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
+    args = parser.parse_args(argv)
+    randoms = [] if args.no_random else range(args.first, args.first + args.tasks)
+    names = ["paper-case1", "paper-case2", *(f"random-{i}" for i in randoms), *args.pairs]
+    wall = time.perf_counter()
+    render = renderer(load_pair(names[0]))  # every PUMA task has the paper's cameras
+    rows = []
+    for name in names:
+        row = screen(name, args.path_poses, render)
+        rows.append(row)
+        marks = [
+            f"{p['fraction']:.2f}: {' '.join(p['hidden'])}" for p in row["path"] if p["hidden"]
+        ]
+        print(f"{name}: clean ends {row['clean_ends']}; {'; '.join(marks)}", file=sys.stderr)
+    result = {
+        "config": {"tasks": names, "path_poses": args.path_poses},
+        "wall_time_s": time.perf_counter() - wall,
+        "candidates": [row["task"] for row in rows if row["candidate"]],
+        "tasks": rows,
+    }
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    args.output.write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result["candidates"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

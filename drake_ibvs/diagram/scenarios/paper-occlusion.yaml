@@ -1,0 +1,118 @@
+# Rendered occlusion: the gripper's own body hides an LED from the right camera for 3 s of the
+# planned run. Paper-case2's goal and cameras, from the initial pose of random-28 (the gripper
+# moves 287 mm and turns 79 deg). Rendered features (RenderEngineVtk, LEDs by hue): every LED
+# is seen in both images at initial_q, at the twelve exploration poses and at goal_q, and every
+# LED's centre stays inside both images along the run; along it LED 4 turns behind the
+# gripper_base body in the right image.
+#
+# Measured (planned + broyden, 2026-12-20): the servo starts at 1.3 s on a 9.2 s plan; right
+# LED 4 is reported not seen (NaN) from t = 4.4 to 7.4 s (34-66 % of the plan) while its
+# projected centre is inside the image; the other nine points are seen throughout and the
+# servo goes on with four LEDs in the right image. The run converges in view at 13.6 s, final
+# joint error 0.0033 rad. Plain IBVS (direct + true) leaves the image at 1.5 s, as in case 2.
+# Found with benchmarks/occlusion_search.py (benchmarks/README.md, "occlusion_search.py").
+#
+# Goal image: the LEDs extracted from the images rendered at goal_q (the task specification).
+# Calibration correspondences for F: the exploration views recorded by the planner, the
+# initial and the goal image — no other scene points.
+name: paper-occlusion
+description: "paper-case2 goal from random-28's start: the gripper hides an LED for 3 s"
+robot: puma560
+# random-28's initial pose (drake_ibvs.diagram.tasks.random_task(28)), to 4 decimals.
+initial_q: [-0.1841, 0.7532, -0.9323, -0.0024, 1.7719, 0.8313]
+goal_q: [0.1784, 0.1154, 0.4670, 0.1708, 0.4523, -0.6115]
+camera_period: 0.1
+# 300 x 300 pinhole cameras (models/README.md, "Cameras"; = station.cameras.DEFAULT_RIGS).
+cameras:
+  - name: left
+    width: 300
+    height: 300
+    focal_length_px: 700.0
+    xyz: [-0.88, -0.18, 1.00]
+    rpy: [-1.3164, 0.0, -1.5708]
+  - name: right
+    width: 300
+    height: 300
+    focal_length_px: 700.0
+    xyz: [-0.75, -0.67, 1.00]
+    rpy: [-1.3161, 0.0, -1.0579]
+jacobian: rls
+features:
+  source: rendered       # noise_px, seed and round_to_pixels apply to projected only
+  noise_px: 3.0
+  seed: 0
+  respect_image_bounds: true
+  round_to_pixels: true
+plant:
+  # 5 ms: half the cost of 2 ms; the computed-torque servo tracks as well (benchmarks/README.md,
+  # "Plant time step"); 10 ms lost two of 20 acceptance runs.
+  time_step: 0.005
+  servo_natural_frequency: 30.0
+  servo_damping_ratio: 1.0
+controller:
+  # The paper gives neither its gain nor joint-velocity limits; its simulation is the ideal
+  # joint-velocity loop of eq. 12. With 3.75 1/s and no limits plain IBVS leaves the image in
+  # both cases as in Figs. 7a and 8a, and the planned runs converge in view; of the gains
+  # swept, 3.6, 3.75 and 3.9 do both; 3.5 leaves case 2 in view, 4 misses the case-1 planned
+  # target on two of five seeds (benchmarks/README.md, "simulation.py").
+  # With PUMA-like limits (--gain 2 --max-joint-velocity 1 1 1 2 2 2) plain IBVS stays in view.
+  gain: 3.75
+  # Near the goal the +-3 px noise, not the gain, sets the final joint error: the gain falls to
+  # 2 1/s there (lambda = 2 + 1.75 (1 - exp(-rms / 10 px))); at 3.75 throughout the case-1
+  # planned + broyden error was within 0.02 rad on 42 of 60 seeds, with this on 51 of 60, and
+  # the direct runs still leave the image (benchmarks/README.md, "simulation.py").
+  gain_at_goal: 2.0
+  gain_error_scale_px: 10.0
+  feedforward: true
+  max_joint_velocity: null   # no limits
+  damping: 1.0
+exploration:
+  amplitude_rad: 0.1
+  # Not in the paper: when the features fall 25 px RMS behind s*(t) (an estimated J gone
+  # wrong), run the moves again and refit J, at most twice, 2 s of servo apart. On random
+  # tasks (built on paper-case1) it took the runs that converged in view from 459 to 471 of
+  # 500 and those that left the image from 27 to 15 (benchmarks/README.md, "tasks.py").
+  reexplore_tracking_error_px: 25.0
+  max_reexplorations: 2
+  reexplore_interval_s: 2.0
+estimator:
+  forgetting: 0.95
+  initial_covariance: 1.0e+6
+  # With U[-3, 3] px noise a secant over |dq| has ~2.5 / |dq| px/rad of noise per entry; the
+  # weakest singular value of the stereo Jacobian is 26-40 px/rad here, so short secants wreck
+  # J near the goal (benchmarks/README.md, "simulation.py": 1e-4 rad left 0.1 rad joint error).
+  min_joint_step: 0.05
+  # Rank-1 secant steps do not average the noise; a partial step (0.3) does, over ~3 updates.
+  broyden_step: 0.3
+  # Broyden from J = 0, as in the paper. The 0.3 steps leave the explored J at 0.51 of the
+  # finite differences; at +-3 px that converged in view on more random tasks (187 of 200)
+  # than the exact least-squares fit of the exploration (initial_fit: true, 176), whose weak
+  # singular values are inflated by the noise (3-4 times the true ones). Without noise, or
+  # with rendered features, the fit did better (benchmarks/README.md, "tasks.py").
+  initial_fit: false
+  # Skip the rows of a point whose innovation |ds - J dq| is over 4 times the median over the
+  # points (and over 10 px): one reflection or jump does not bend J. Fault-free paper runs
+  # are unchanged by it (benchmarks/README.md, "faults.py").
+  innovation_gate: 4.0
+planner:
+  reference: planned
+  views: 6
+  method: null          # null = the planner's default estimator ("bundle"); or "full", ...
+  knot_index: 0
+  exploration_views_as: extra_poses
+  max_extra_poses: 6     # the most distinct exploration views fix pi_inf; the others serve F
+  peak_feature_speed: 40.0
+  min_duration: 5.0
+  duration: null        # null = from the image path length and peak_feature_speed
+simulation:
+  # Case 2's planned runs settle later than case 1's (seeds 0-59, planned + broyden: converged
+  # by 16.6-37.3 s, case 1 by 25.1 s); with 30 s two of the 60 were cut off while settling at
+  # the goal (benchmarks/README.md, "simulation.py").
+  duration: 40.0
+  convergence_tolerance_px: 3.0
+  # Settled means a mean joint speed below 0.005 rad/s over 3 s: the weakest joint direction
+  # (wrist, ~36 px/rad) is invisible in the RMS image error (0.02 rad = 0.16 px RMS), and with
+  # 0.02 rad/s over 2 s the runs stopped while it was still settling (benchmarks/README.md,
+  # "Convergence test").
+  convergence_joint_speed: 0.005
+  convergence_hold_time: 3.0
