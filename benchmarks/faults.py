@@ -1,14 +1,17 @@
 """The loop under faults: each fault type at two severities, on random tasks and the paper
-cases, planned + Broyden against plain IBVS with the exact J (benchmarks/README.md,
-"faults.py").
+cases, planned + Broyden against plain IBVS with the exact J, and the rendered occlusion
+scenario (benchmarks/README.md, "faults.py").
 
     python benchmarks/faults.py                       # 50 random tasks + both paper cases
     python benchmarks/faults.py --tasks 20 --jobs 2 --controllers planned+broyden
+    python benchmarks/faults.py --faults occlusion --output benchmarks/results/faults_occlusion.json
 
 Each fault starts 40 % of the way along the plan (``start_fraction: 0.4``) and hits both
-cameras. Per cell (fault x severity x controller): the share of runs that converged in view,
-the median final joint error and the median knot-LED path deviation over those runs, and how
-the runs ended (``status``). JSON in benchmarks/results/faults.json.
+cameras. The ``occlusion`` row injects nothing: it runs ``paper-occlusion`` alone, whose
+rendered features lose an LED behind the gripper for 3 s mid-plan. Per cell (fault x severity
+x controller): the share of runs that converged in view, the median final joint error and the
+median knot-LED path deviation over those runs, and how the runs ended (``status``). JSON in
+benchmarks/results/faults.json.
 """
 
 from __future__ import annotations
@@ -45,7 +48,10 @@ FAULTS: dict[tuple[str, str], dict[str, Any] | None] = {
     ("noise_burst", "20 px 1 s"): {"kind": "noise_burst", "amplitude_px": 20.0, "duration": 1.0},
     ("estimator_reset", "once"): {"kind": "estimator_reset"},
     ("estimator_reset", "twice"): "twice",
+    ("occlusion", "rendered, gripper hides 1 LED 3 s"): None,
 }
+#: The occlusion row's only task: rendered features, the arm's own body hides an LED.
+OCCLUSION_TASK = "paper-occlusion"
 #: The acceptance cells for planned + broyden: the smallest share that must converge.
 TARGETS = {
     ("dropout", "2 LEDs 1 s"): 0.95,
@@ -164,7 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.severities is not None:
         keys = [key for key in keys if key[1] in args.severities]
     jobs = [
-        (task, c, key, args.duration) for key in keys for c in args.controllers for task in tasks
+        (task, c, key, args.duration)
+        for key in keys
+        for c in args.controllers
+        for task in ([OCCLUSION_TASK] if key[0] == "occlusion" else tasks)
     ]
     wall = time.perf_counter()
     if args.jobs > 1:
@@ -175,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     cells = tally(rows)
     result = {
         "config": {
-            "tasks": tasks,
+            "tasks": sorted({job[0] for job in jobs}),
             "controllers": args.controllers,
             "faults": [list(k) for k in keys],
             "duration": args.duration,
