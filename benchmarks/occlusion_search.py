@@ -4,13 +4,15 @@ rendered occlusion scenario (benchmarks/README.md, "occlusion_search.py").
 For each task (the paper cases and random-N) the scene is rendered by ``RenderEngineVtk`` with
 the task's two cameras at the initial pose, the twelve exploration poses (each joint out by
 +-``amplitude_rad``), ``--path-poses`` poses of the straight path (the knot LED on the segment,
-the rotation on the geodesic, the joint vectors by damped Newton steps from ``initial_q``) and
+the rotation on the geodesic, the joint vectors by Newton steps from ``initial_q``) and
 the goal; the LEDs are extracted as the diagram's rendered features are (each image alone).
 An LED is *hidden* where its centre projects inside the image but the extractor does not see
 it. A candidate task sees every LED at the start, the exploration poses and the goal, and has
-hidden LEDs along the path::
+hidden LEDs (and none outside an image) along the path. The random tasks rarely have every
+LED at both ends (LED 4 is often behind the gripper at one of them); ``--cross`` pairs the
+start of one task with the goal of another::
 
-    python benchmarks/occlusion_search.py --tasks 40
+    python benchmarks/occlusion_search.py --tasks 40 --cross
 
 Writes ``benchmarks/results/occlusion_search.json``: per task, the hidden LEDs at each pose.
 """
@@ -145,8 +147,21 @@ def screen(name: str, path_poses: int, render) -> dict:
     )
     row["clean_ends"] = clean_ends
     row["hidden_on_path"] = sum(bool(p["hidden"]) for p in row["path"])
-    row["candidate"] = bool(clean_ends and row["hidden_on_path"])
+    row["outside_on_path"] = sum(bool(p["outside"]) for p in row["path"])
+    row["candidate"] = bool(clean_ends and row["hidden_on_path"] and not row["outside_on_path"])
     return row
+
+
+def _clean(row: dict, start: bool) -> bool:
+    """Whether every LED is seen at the start and the exploration poses (or at the goal)."""
+    poses = row["ends_and_exploration"]
+    chosen = [k for k in poses if (k != "goal") == start]
+    return all(not poses[k]["hidden"] and not poses[k]["outside"] for k in chosen)
+
+
+def _print(row: dict) -> None:
+    marks = [f"{p['fraction']:.2f}: {' '.join(p['hidden'])}" for p in row["path"] if p["hidden"]]
+    print(f"{row['task']}: clean ends {row['clean_ends']}; {'; '.join(marks)}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,6 +170,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--first", type=int, default=0, help="first random task (0)")
     parser.add_argument(
         "--pairs", nargs="+", default=[], help="also tasks A/B: initial pose of A, goal of B"
+    )
+    parser.add_argument(
+        "--cross",
+        action="store_true",
+        help="then also every pair A/B of a task A whose start and exploration poses see every "
+        "LED and a task B whose goal does",
     )
     parser.add_argument("--no-random", action="store_true", help="only the paper cases, pairs")
     parser.add_argument("--path-poses", type=int, default=21)
@@ -168,10 +189,16 @@ def main(argv: list[str] | None = None) -> int:
     for name in names:
         row = screen(name, args.path_poses, render)
         rows.append(row)
-        marks = [
-            f"{p['fraction']:.2f}: {' '.join(p['hidden'])}" for p in row["path"] if p["hidden"]
-        ]
-        print(f"{name}: clean ends {row['clean_ends']}; {'; '.join(marks)}", file=sys.stderr)
+        _print(row)
+    if args.cross:
+        starts = [r["task"] for r in rows if "/" not in r["task"] and _clean(r, start=True)]
+        goals = [r["task"] for r in rows if "/" not in r["task"] and _clean(r, start=False)]
+        pairs = [f"{a}/{b}" for a in starts for b in goals if a != b]
+        names += pairs
+        for name in pairs:
+            row = screen(name, args.path_poses, render)
+            rows.append(row)
+            _print(row)
     result = {
         "config": {"tasks": names, "path_poses": args.path_poses},
         "wall_time_s": time.perf_counter() - wall,

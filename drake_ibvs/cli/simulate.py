@@ -26,7 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario",
         metavar="SCENARIO",
-        help="built-in scenario name (paper-case1, paper-case2, ur5e-case1), random-N (random "
+        help="built-in scenario name (paper-case1, paper-case2, ur5e-case1, paper-occlusion), "
+        "random-N (random "
         "task N of the --robot's family: its built-in case with another initial and goal pose, "
         "drake_ibvs.diagram.tasks) or a scenario YAML path",
     )
