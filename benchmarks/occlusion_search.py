@@ -1,4 +1,4 @@
-"""Where the PUMA's own links hide an LED from the paper's cameras: a cheap screen for a
+"""Where the arm and the gripper hide their own LEDs from the cameras: a cheap screen for a
 rendered occlusion scenario (benchmarks/README.md, "occlusion_search.py").
 
 For each task (the paper cases and random-N) the scene is rendered by ``RenderEngineVtk`` with
@@ -6,11 +6,12 @@ the task's two cameras at the initial pose, the twelve exploration poses (each j
 +-``amplitude_rad``), ``--path-poses`` poses of the straight path (the knot LED on the segment,
 the rotation on the geodesic, the joint vectors by Newton steps from ``initial_q``) and
 the goal; the LEDs are extracted as the diagram's rendered features are (each image alone).
-An LED is *hidden* where its centre projects inside the image but the extractor does not see
-it. A candidate task sees every LED at the start, the exploration poses and the goal, and has
-hidden LEDs (and none outside an image) along the path. The random tasks rarely have every
-LED at both ends (LED 4 is often behind the gripper at one of them); ``--cross`` pairs the
-start of one task with the goal of another::
+An LED is *hidden* where its centre projects ``BORDER_PX`` inside the image but the
+extractor does not see it (closer to the border a miss is *border*: the LED may be cut by
+it). A candidate task sees every LED at the start, the exploration poses and the goal, and
+has hidden LEDs (and none outside an image or at its border) along the path. The random
+tasks rarely have every LED at both ends (LED 4 is often behind the gripper at one of them);
+``--cross`` pairs the start of one task with the goal of another::
 
     python benchmarks/occlusion_search.py --tasks 40 --cross
 
@@ -30,6 +31,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "occlusion_search.json"
+#: An LED centre this close to the border (px) may be cut by it: a miss there is "border",
+#: not "hidden" (an LED, 9 mm in radius, is ~6 px in radius in these images).
+BORDER_PX = 10.0
 
 
 def straight_path(arm, q0: np.ndarray, q1: np.ndarray, fractions: np.ndarray, knot_G):
@@ -61,7 +65,8 @@ def straight_path(arm, q0: np.ndarray, q1: np.ndarray, fractions: np.ndarray, kn
 
 
 def renderer(scenario):
-    """q -> (4M,) rendered features, (2M,) seen, (4M,) projected (NaN outside an image)."""
+    """q -> ((4M,) rendered features, (2M,) seen, (2M,) centre inside the image, (2M,) centre
+    ``BORDER_PX`` inside it)."""
     from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
     from pydrake.systems.framework import DiagramBuilder
 
@@ -93,15 +98,29 @@ def renderer(scenario):
         found, seen = source.extract(*images)
         uv, _ = rig.project(led_positions_from_q(q, arm))
         inside = rig.in_image(uv, 0.0).reshape(-1)
-        return found, seen.astype(bool), inside
+        clear = rig.in_image(uv, BORDER_PX).reshape(-1)
+        return found, seen.astype(bool), inside, clear
 
     return render
 
 
-def hidden(seen: np.ndarray, inside: np.ndarray) -> list[str]:
-    """Names of the LEDs inside an image but not seen ("left led3")."""
-    m = len(seen) // 2
-    return [f"{('left', 'right')[i // m]} led{i % m}" for i in np.flatnonzero(inside & ~seen)]
+def _names(mask: np.ndarray) -> list[str]:
+    """Names of the points of a (2M,) mask ("left led3")."""
+    m = len(mask) // 2
+    return [f"{('left', 'right')[i // m]} led{i % m}" for i in np.flatnonzero(mask)]
+
+
+def judge(seen: np.ndarray, inside: np.ndarray, clear: np.ndarray) -> dict:
+    """The LEDs not seen at one pose: hidden (centre well inside), at the border, outside."""
+    return {
+        "hidden": _names(clear & ~seen),
+        "border": _names(inside & ~clear & ~seen),
+        "outside": int((~inside).sum()),
+    }
+
+
+def _clean_pose(pose: dict) -> bool:
+    return not (pose["hidden"] or pose["border"] or pose["outside"])
 
 
 def load_pair(name: str):
@@ -131,23 +150,14 @@ def screen(name: str, path_poses: int, render) -> dict:
         for j in range(6)
         for k, sign in enumerate((1.0, -1.0))
     ]:
-        _, seen, inside = render(q)
-        row.setdefault("ends_and_exploration", {})[label] = {
-            "hidden": hidden(seen, inside),
-            "outside": int((~inside).sum()),
-        }
+        row.setdefault("ends_and_exploration", {})[label] = judge(*render(q)[1:])
     row["path"] = []
     for f, q in zip(fractions, path, strict=True):
-        _, seen, inside = render(q)
-        row["path"].append(
-            {"fraction": float(f), "hidden": hidden(seen, inside), "outside": int((~inside).sum())}
-        )
-    clean_ends = all(
-        not v["hidden"] and not v["outside"] for v in row["ends_and_exploration"].values()
-    )
+        row["path"].append({"fraction": float(f), **judge(*render(q)[1:])})
+    clean_ends = all(_clean_pose(v) for v in row["ends_and_exploration"].values())
     row["clean_ends"] = clean_ends
     row["hidden_on_path"] = sum(bool(p["hidden"]) for p in row["path"])
-    row["outside_on_path"] = sum(bool(p["outside"]) for p in row["path"])
+    row["outside_on_path"] = sum(bool(p["outside"] or p["border"]) for p in row["path"])
     row["candidate"] = bool(clean_ends and row["hidden_on_path"] and not row["outside_on_path"])
     return row
 
@@ -156,7 +166,7 @@ def _clean(row: dict, start: bool) -> bool:
     """Whether every LED is seen at the start and the exploration poses (or at the goal)."""
     poses = row["ends_and_exploration"]
     chosen = [k for k in poses if (k != "goal") == start]
-    return all(not poses[k]["hidden"] and not poses[k]["outside"] for k in chosen)
+    return all(_clean_pose(poses[k]) for k in chosen)
 
 
 def _print(row: dict) -> None:
