@@ -8,9 +8,10 @@ first ``--poses`` poses only, as a plan sees them) and for OpenCV's own distorti
 results/distortion.json.
 
 With ``--plans``, also the planner (default method) on every chessboard pair of
-``real_data.py`` (72 pairs, 0 and 6 extra poses), once on the raw pixels and once on pixels
-undistorted by the division model fitted to all of that plan's correspondences (gripper
-points, extra poses and calibration corners): outcomes and angle errors.
+``real_data.py`` (72 pairs, 0 and 6 extra poses), once on the raw pixels and once with
+``image_size`` (the division model fitted to all of that plan's correspondences: gripper
+points, extra poses and calibration corners, removed before planning): outcomes and angle
+errors.
 
     python benchmarks/distortion.py [--poses 2 4 8] [--plans]
 """
@@ -47,31 +48,6 @@ def epipolar(left: np.ndarray, right: np.ndarray) -> dict[str, float]:
     }
 
 
-def _undistorted(arguments: dict, size: tuple[int, int]) -> tuple[dict, float]:
-    """``plan_trajectory`` arguments with every pixel undistorted by the division model
-    fitted to all of them, and that model's k."""
-    views = [arguments["initial"], arguments["goal"], *arguments.get("extra_poses", ())]
-    calibration = arguments.get("calibration")
-    sides = [
-        np.concatenate(
-            [v[side] for v in views] + ([] if calibration is None else [calibration[side]])
-        )
-        for side in (0, 1)
-    ]
-    k, _, _ = estimate_division_distortion(*sides, size)
-
-    def undistort(points):
-        return undistort_division(np.asarray(points, dtype=float), k, size)
-
-    out = dict(
-        arguments, initial=undistort(arguments["initial"]), goal=undistort(arguments["goal"])
-    )
-    out["extra_poses"] = [undistort(v) for v in arguments.get("extra_poses", ())]
-    if calibration is not None:
-        out["calibration"] = undistort(calibration)
-    return out, k
-
-
 def chessboard_plans() -> dict[str, dict]:
     """Per (extra poses, pixels): refused, warned, silent, silent > 3 deg and the angle error
     (median / p90 / max, deg) of the default plan of every chessboard pair."""
@@ -97,10 +73,9 @@ def chessboard_plans() -> dict[str, dict]:
             for i, j in pairs:
                 extra = chessboard_extra_poses(count, i, j, len(corners))
                 arguments = real_data.chessboard_plan_arguments(corners, i, j, extra, indices)
-                if pixels == "division":
-                    arguments, _ = _undistorted(arguments, size)
+                lens = {"image_size": size} if pixels == "division" else {}
                 try:
-                    plan = plan_trajectory(**arguments)
+                    plan = plan_trajectory(**arguments, **lens)
                 except Exception:  # noqa: BLE001 - a refusal is an outcome
                     refused += 1
                     continue

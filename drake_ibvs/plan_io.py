@@ -11,7 +11,9 @@ import numpy as np
 from drake_ibvs.geometry import DrakeIbvsError, PlanResult, plan_trajectory
 
 #: Keys of the input document; all but `initial` and `goal` are optional.
-INPUT_KEYS = ("calibration", "initial", "goal", "extra_poses", "views", "knot_index", "method")
+INPUT_KEYS = (
+    "calibration", "initial", "goal", "extra_poses", "views", "knot_index", "method", "image_size",
+)  # fmt: skip
 REQUIRED_KEYS = ("initial", "goal")
 
 
@@ -49,6 +51,13 @@ def parse_request(document: Any) -> dict[str, Any]:
     method = document.get("method")
     if method is not None and not isinstance(method, str):
         raise DrakeIbvsError(f'"method" must be a string, got {method!r}')
+    image_size = document.get("image_size")
+    if image_size is not None and not (
+        isinstance(image_size, list)
+        and len(image_size) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in image_size)
+    ):
+        raise DrakeIbvsError(f'"image_size" must be [width, height] in px > 0, got {image_size!r}')
     return {
         "initial": _stereo(document["initial"], "initial"),
         "goal": _stereo(document["goal"], "goal"),
@@ -59,6 +68,7 @@ def parse_request(document: Any) -> dict[str, Any]:
         "views": document.get("views", 6),  # plan_trajectory checks both
         "knot_index": document.get("knot_index", 0),
         "method": method,
+        "image_size": None if image_size is None else tuple(image_size),
     }
 
 
@@ -98,6 +108,7 @@ def plan_document(result: PlanResult) -> dict[str, Any]:
         "reprojection_rms_px": float(result.reprojection_rms_px),
         "epipolar_rms_px": float(result.epipolar_rms_px),
         "kind": result.kind,
+        "distortion": _finite_or_none(result.distortion),
         "warnings": list(result.warnings),
     }
 

@@ -26,6 +26,7 @@ OUTPUT_KEYS = {
     "reprojection_rms_px",
     "epipolar_rms_px",
     "kind",
+    "distortion",
     "warnings",
 }
 
@@ -67,6 +68,17 @@ def test_stdout_plan_reproduces_the_ground_truth(tmp_path, capsys) -> None:
     assert abs(plan["rotation_angle_deg"] - np.rad2deg(task.true_rotation_angle)) < 1e-6
 
 
+def test_image_size_undistorts_and_reports_the_lens(tmp_path, capsys) -> None:
+    task = random_task(np.random.default_rng(11))
+    document = task.to_plan_input(rounding=False, method="full", views=4)
+    document["image_size"] = [task.rig.width, task.rig.height]
+    assert main(["plan", str(_write(tmp_path, document))]) == 0
+    plan = json.loads(capsys.readouterr().out)
+    assert abs(plan["distortion"]) < 1e-3  # a pinhole rig: no lens found
+    views = np.array([[view["left"], view["right"]] for view in plan["views"]])
+    np.testing.assert_allclose(views, task.true_views(4), atol=1e-3)
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -74,6 +86,8 @@ def test_stdout_plan_reproduces_the_ground_truth(tmp_path, capsys) -> None:
         (lambda d: d.pop("goal"), "missing input keys ['goal']"),
         (lambda d: d.update(views=0), "views must be a positive integer"),
         (lambda d: d.update(method="magic"), "unknown method 'magic'"),
+        (lambda d: d.update(image_size=[300]), '"image_size" must be [width, height]'),
+        (lambda d: d.update(image_size=[300, -1]), '"image_size" must be [width, height]'),
         (lambda d: d["initial"]["left"].pop(), '"initial": "left" and "right"'),
         (lambda d: [d[k][s].pop() for k in ("initial",) for s in ("left", "right")], "points"),
         (lambda d: d["goal"]["left"][0].__setitem__(0, float("nan")), "NaN"),

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry import plan_trajectory
 from drake_ibvs.geometry.distortion import (
+    distort_division,
     estimate_division_distortion,
     undistort_division,
     undistort_opencv,
@@ -21,16 +23,6 @@ from drake_ibvs.testing.synthetic_tasks import random_task
 CORNERS = Path(__file__).resolve().parent / "data" / "stereo_chessboard_corners.json"
 
 
-def _distort_division(points: np.ndarray, k: float, size: tuple[int, int]) -> np.ndarray:
-    """The inverse of undistort_division: r_u = r_d / (1 + k r_d^2) solved for r_d."""
-    centre = 0.5 * np.array(size, float)
-    scale = 0.5 * np.hypot(*size)
-    offset = (points - centre) / scale
-    r_u = np.linalg.norm(offset, axis=-1, keepdims=True)
-    r_d = (1 - np.sqrt(1 - 4 * k * r_u**2)) / (2 * k * r_u)
-    return centre + offset * (r_d / r_u) * scale
-
-
 def _rms(left: np.ndarray, right: np.ndarray) -> float:
     F = estimate_fundamental(left, right)
     return float(np.sqrt(np.mean(symmetric_epipolar_distance(F, left, right) ** 2)))
@@ -38,7 +30,7 @@ def _rms(left: np.ndarray, right: np.ndarray) -> float:
 
 def test_division_model_round_trip() -> None:
     points = np.random.default_rng(0).uniform(0, 300, (50, 2))
-    distorted = _distort_division(points, -0.12, (300, 300))
+    distorted = distort_division(points, -0.12, (300, 300))
     assert np.abs(distorted - points).max() > 2.0  # a visible distortion
     np.testing.assert_allclose(undistort_division(distorted, -0.12, (300, 300)), points, atol=1e-9)
 
@@ -49,7 +41,7 @@ def test_division_distortion_is_recovered_from_correspondences_alone() -> None:
     left = np.vstack([task.calibration[0], task.initial[0], task.goal[0]])
     right = np.vstack([task.calibration[1], task.initial[1], task.goal[1]])
     k = -0.1
-    distorted = [_distort_division(x, k, size) for x in (left, right)]
+    distorted = [distort_division(x, k, size) for x in (left, right)]
     assert _rms(*distorted) > 0.1  # the pinhole F no longer fits
     estimate, F, rms = estimate_division_distortion(*distorted, size)
     assert estimate == pytest.approx(k, abs=2e-3)
@@ -101,3 +93,34 @@ def test_bad_distortion_input_raises_the_project_error() -> None:
         undistort_division(np.array([[0.0, 0.0]]), -2.0, (300, 300))
     with pytest.raises(DrakeIbvsError, match="3x3"):
         undistort_opencv(np.zeros((3, 2)), np.eye(2), np.zeros(5))
+
+
+def _distorted_task(k: float):
+    """A paper-like task whose every pixel went through a division-model lens k."""
+    task = random_task(np.random.default_rng(4), num_calibration=40)
+    size = (task.rig.width, task.rig.height)
+    arguments = task.plan_arguments()
+    lens = {
+        key: distort_division(np.asarray(arguments[key]), k, size)
+        for key in ("initial", "goal", "calibration")
+    }
+    truth = distort_division(task.true_views(), k, size)
+    return dict(arguments, **lens), truth, size
+
+
+def test_a_plan_with_the_image_size_undoes_the_lens_and_maps_the_views_back() -> None:
+    arguments, truth, size = _distorted_task(-0.1)
+    pinhole = plan_trajectory(**arguments)
+    lens = plan_trajectory(**arguments, image_size=size)
+    assert lens.distortion == pytest.approx(-0.1, abs=2e-3) and np.isnan(pinhole.distortion)
+    error = np.linalg.norm(lens.views - truth, axis=-1).max()
+    assert error < 0.05  # exact pixels: the views in the distorted image
+    assert np.linalg.norm(pinhole.views - truth, axis=-1).max() > 10 * error
+    np.testing.assert_allclose(lens.knot_points, lens.views[:, :, 0])
+
+
+@pytest.mark.parametrize("size", [(0, 300), (300,), "300x300", (300.5, 300)])
+def test_a_bad_image_size_is_refused(size) -> None:
+    arguments, _, _ = _distorted_task(-0.1)
+    with pytest.raises(DrakeIbvsError, match="image_size"):
+        plan_trajectory(**arguments, image_size=size)

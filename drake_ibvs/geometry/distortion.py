@@ -3,7 +3,8 @@
 Two ways: the one-parameter division model estimated together with F from the
 correspondences alone (Fitzgibbon, CVPR 2001), centred at the image centre, which needs the
 image size; or known OpenCV coefficients (`cv2.undistortPoints`), when the user has them.
-Both return pixels of an ideal pinhole camera, to be given to `plan_trajectory`.
+Both return pixels of an ideal pinhole camera. `plan_trajectory(..., image_size=...)` does the
+first itself, and maps its views back into the distorted image (:func:`distort_division`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,33 @@ def undistort_division(
             "it cannot describe this image"
         )
     return centre + offset / denominator
+
+
+def distort_division(
+    points: np.ndarray, distortion: float, image_size: tuple[int, int]
+) -> np.ndarray:
+    """The inverse of :func:`undistort_division`: ideal pixels `(..., 2)` back to the
+    distorted image (on each ray from the centre, the root of k s_u s^2 - s + s_u = 0 that
+    tends to s_u as k -> 0; r in units of the half diagonal)."""
+    points = np.asarray(points, dtype=np.float64)
+    width, height = image_size
+    centre = 0.5 * np.array([width, height], dtype=np.float64)
+    half_diagonal = 0.5 * np.hypot(width, height)
+    offset = (points - centre) / half_diagonal
+    radius = np.linalg.norm(offset, axis=-1, keepdims=True)  # s_u
+    discriminant = 1.0 - 4.0 * distortion * radius**2
+    if np.any(discriminant < 0):
+        raise DrakeIbvsError(
+            f"the division distortion {distortion:g} has no image of some of these pixels: "
+            "they lie beyond the edge of what the lens can show"
+        )
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(
+            np.abs(distortion * radius**2) > 1e-12,
+            (1.0 - np.sqrt(discriminant)) / (2.0 * distortion * radius**2),
+            1.0,
+        )
+    return centre + half_diagonal * offset * scale
 
 
 def estimate_division_distortion(

@@ -11,6 +11,11 @@ import numpy as np
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
 from drake_ibvs.geometry.degeneracy import check_half_turn, input_degeneracy_warnings
+from drake_ibvs.geometry.distortion import (
+    distort_division,
+    estimate_division_distortion,
+    undistort_division,
+)
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
 from drake_ibvs.geometry.image_shift import image_shift
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
@@ -71,7 +76,9 @@ class PlanResult:
             likelihood (:mod:`~drake_ibvs.geometry.uncertainty`); NaN if the method has none.
         view_sd_px: `(views + 1,)` per view, the largest standard deviation (px) of a point's
             position in either image, over the points the motion was fitted to; NaN if the
-            method has none.
+            method has none (with ``image_size``: in the undistorted image).
+        distortion: the division model's k (in units of the image's half diagonal) the
+            pixels were undistorted with before planning (``image_size``), else NaN.
     """
 
     views: np.ndarray
@@ -88,6 +95,7 @@ class PlanResult:
     warnings: tuple[str, ...] = ()
     rotation_angle_sd: float = float("nan")
     view_sd_px: np.ndarray = field(default_factory=lambda: np.empty(0))
+    distortion: float = float("nan")
     _screw: ScrewAnalysis | None = field(default=None, repr=False, compare=False)
     _estimate: MotionEstimate | None = field(default=None, repr=False, compare=False)
 
@@ -132,6 +140,7 @@ def plan_trajectory(
     views: int = 6,
     knot_index: int = 0,
     method: str | None = None,
+    image_size: tuple[int, int] | None = None,
 ) -> PlanResult:
     """Image trajectories of a gripper moving on a straight 3-D path (Park & Chung 2003).
 
@@ -143,9 +152,17 @@ def plan_trajectory(
         views: n; views k = 0..n are synthesised (k / n of the way).
         knot_index: the gripper point that moves on the straight line.
         method: an estimator of :data:`ESTIMATORS`; None picks the most accurate.
+        image_size: (width, height) px of both images: estimate one radial distortion
+            (the division model, centred in the image) from all the correspondences, plan on
+            the undistorted pixels and map the views back (:mod:`~drake_ibvs.geometry.
+            distortion`). None: the pixels are taken as a pinhole camera's.
 
     Returns a :class:`PlanResult`. Raises DrakeIbvsError on bad or degenerate input.
     """
+    if image_size is not None:
+        return _plan_undistorted(
+            initial, goal, calibration, extra_poses, views, knot_index, method, image_size
+        )
     initial = as_stereo_points(initial, "initial")
     num_points = initial.shape[1]
     goal = as_stereo_points(goal, "goal", num_points)
@@ -184,6 +201,42 @@ def plan_trajectory(
         result.rotation_angle, result._screw.kind, result.epipolar_rms_px, result.rotation_angle_sd
     )
     object.__setattr__(result, "warnings", result.warnings + tuple(half_turn))
+    return result
+
+
+def _plan_undistorted(
+    initial, goal, calibration, extra_poses, views, knot_index, method, image_size
+) -> PlanResult:
+    """:func:`plan_trajectory` with the division model's distortion removed first."""
+    try:
+        width, height = (int(v) for v in image_size)
+        valid = (width, height) == tuple(image_size) and width > 0 and height > 0
+    except (TypeError, ValueError):
+        valid = False
+    if not valid:
+        raise DrakeIbvsError(f"image_size must be (width, height) in px > 0, got {image_size!r}")
+    initial = as_stereo_points(initial, "initial")
+    goal = as_stereo_points(goal, "goal", initial.shape[1])
+    extra = [as_stereo_points(p, f"extra_poses[{i}]", initial.shape[1])
+             for i, p in enumerate(extra_poses)]  # fmt: skip
+    sets = [initial, goal, *extra]
+    if calibration is not None:
+        calibration = as_stereo_points(calibration, "calibration")
+        sets.append(calibration)
+    left, right = (np.concatenate([points[side] for points in sets]) for side in (0, 1))
+    k, _, _ = estimate_division_distortion(left, right, (width, height))
+
+    def ideal(points):
+        return None if points is None else undistort_division(points, k, (width, height))
+
+    result = plan_trajectory(
+        ideal(initial), ideal(goal), ideal(calibration), [ideal(p) for p in extra],
+        views, knot_index, method,
+    )  # fmt: skip
+    seen = distort_division(result.views, k, (width, height))
+    object.__setattr__(result, "views", seen)
+    object.__setattr__(result, "knot_points", seen[:, :, knot_index])
+    object.__setattr__(result, "distortion", k)
     return result
 
 
@@ -266,9 +319,7 @@ def _plan(
     kind = "pure_rotation" if screw.plane_at_infinity is None else screw.kind
     F, H = recon.F, recon.frame.T @ estimate.H @ recon.frame
     if shift is not None:  # (the uncertainty is in the shifted frame's units: left out)
-        estimate = replace(
-            estimate, cameras=shift.cameras(*estimate.cameras), uncertainty=None
-        )
+        estimate = replace(estimate, cameras=shift.cameras(*estimate.cameras), uncertainty=None)
         F, H = shift.fundamental(F), shift.motion(H, F)
     return PlanResult(
         views=np.empty(0),
