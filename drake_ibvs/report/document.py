@@ -65,14 +65,14 @@ def _cases(report: dict) -> list[str]:
             rows,
         )
         out += ["", f"![Fig. {figure}, {case['task']}]({case['figure']})"]
-    case2 = report["cases"].get("paper-case2")
-    if case2 is not None:
-        out += [
-            "",
-            "### Fig. 9: the image error of the five points, right image, paper-case2 planned",
-            "",
-            f"![Fig. 9]({case2['point_errors_figure']})",
-        ]
+    out += [
+        "",
+        "### Fig. 9: the image error of the five points, right image, the planned runs",
+        "",
+        "The paper shows case 2; case 1 is drawn the same way.",
+    ]
+    for case in report["cases"].values():
+        out += ["", f"![Fig. 9, {case['task']}]({case['point_errors_figure']})"]
     out += ["", "### The final joint angles", ""]
     out.append(
         "At the end of the planned run, next to the goal and to the angles the paper reports "
