@@ -4,7 +4,7 @@ rendered occlusion scenario (benchmarks/README.md, "occlusion_search.py").
 For each task (the paper cases and random-N) the scene is rendered by ``RenderEngineVtk`` with
 the task's two cameras at the initial pose, the twelve exploration poses (each joint out by
 +-``amplitude_rad``), ``--path-poses`` poses of the straight path (the knot LED on the segment,
-the rotation on the geodesic, the joint vectors by Newton steps from ``initial_q``) and
+the rotation on the geodesic, the joint vectors by IK from ``initial_q``: report.ground_truth) and
 the goal; the LEDs are extracted as the diagram's rendered features are (each image alone).
 An LED is *hidden* where its centre projects ``BORDER_PX`` inside the image but the
 extractor does not see it (closer to the border a miss is *border*: the LED may be cut by
@@ -28,40 +28,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "occlusion_search.json"
 #: An LED centre this close to the border (px) may be cut by it: a miss there is "border",
 #: not "hidden" (an LED, 9 mm in radius, is ~6 px in radius in these images).
 BORDER_PX = 10.0
-
-
-def straight_path(arm, q0: np.ndarray, q1: np.ndarray, fractions: np.ndarray, knot_G):
-    """(K, 6) joint vectors along the straight path of the knot LED (knot_G: (3,) flange)."""
-    T0, T1 = arm.forward_kinematics(q0), arm.forward_kinematics(q1)
-    knot0, knot1 = T0[:3, :3] @ knot_G + T0[:3, 3], T1[:3, :3] @ knot_G + T1[:3, 3]
-    rotvec = Rotation.from_matrix(T1[:3, :3] @ T0[:3, :3].T).as_rotvec()
-    qs, q = [], np.asarray(q0, float)
-    for t in fractions:
-        R = Rotation.from_rotvec(t * rotvec).as_matrix() @ T0[:3, :3]
-        p = knot0 + t * (knot1 - knot0) - R @ knot_G
-        for _ in range(100):
-            T = arm.forward_kinematics(q)
-            error = np.concatenate(
-                [p - T[:3, 3], Rotation.from_matrix(R @ T[:3, :3].T).as_rotvec()]
-            )
-            if np.linalg.norm(error) < 1e-10:
-                break
-            J = np.empty((6, 6))  # noqa: N806 - (position, rotation) by differences
-            for j in range(6):
-                dq = np.zeros(6)
-                dq[j] = 1e-7
-                Tj = arm.forward_kinematics(q + dq)
-                J[:3, j] = (Tj[:3, 3] - T[:3, 3]) / 1e-7
-                J[3:, j] = Rotation.from_matrix(Tj[:3, :3] @ T[:3, :3].T).as_rotvec() / 1e-7
-            q = q + np.linalg.lstsq(J, error, rcond=None)[0]
-        qs.append(q.copy())
-    return np.array(qs)
 
 
 def renderer(scenario):
@@ -134,16 +105,15 @@ def load_pair(name: str):
 
 
 def screen(name: str, path_poses: int, render) -> dict:
+    from drake_ibvs.report.ground_truth import path_joint_angles
     from drake_ibvs.station.arms import arm_named
-    from drake_ibvs.station.robot import LED_POSITIONS_GRIPPER
 
     task = load_pair(name)
     arm = arm_named(task.robot)
     q0, q1 = np.asarray(task.initial_q, float), np.asarray(task.goal_q, float)
     amplitude = task.exploration.amplitude_rad
     fractions = np.linspace(0.0, 1.0, path_poses)
-    knot = LED_POSITIONS_GRIPPER[task.planner.knot_index]
-    path = straight_path(arm, q0, q1, fractions, knot)
+    path = path_joint_angles(arm, q0, q1, path_poses - 1, task.planner.knot_index)
     row: dict = {"task": name, "description": task.description}
     for label, q in [("initial", q0), ("goal", q1)] + [
         (f"exploration q{j + 1} {'+-'[k]}", q0 + sign * amplitude * np.eye(6)[j])

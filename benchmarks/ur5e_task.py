@@ -51,7 +51,9 @@ from drake_ibvs.station.robot import (
     KNOT_LED,
     LED_POSITIONS_GRIPPER,
     LED_RADIUS,
+    led_positions_at_poses,
     led_positions_from_q,
+    straight_path_poses,
 )
 from drake_ibvs.station.ur5e import UR5E_GOAL_Q, UR5E_INITIAL_Q, UR5E_JOINT_LIMITS
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
@@ -150,20 +152,11 @@ def inverse_kinematics(T_goal: np.ndarray, q_start: np.ndarray) -> np.ndarray:
 
 def screw_path(q0: np.ndarray, q1: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(n + 1, 4, 4) flange poses and (n + 1, 6) joint vectors along the straight path."""
-    T0, T1 = UR5E.forward_kinematics(q0), UR5E.forward_kinematics(q1)
-    knot_G = LED_POSITIONS_GRIPPER[KNOT_LED]
-    knot0, knot1 = T0[:3, :3] @ knot_G + T0[:3, 3], T1[:3, :3] @ knot_G + T1[:3, 3]
-    rotvec = Rotation.from_matrix(T1[:3, :3] @ T0[:3, :3].T).as_rotvec()
-    poses, qs = [], [np.asarray(q0, float)]
-    for k in range(n + 1):
-        t = k / n
-        T = np.eye(4)
-        T[:3, :3] = Rotation.from_rotvec(t * rotvec).as_matrix() @ T0[:3, :3]
-        T[:3, 3] = knot0 + t * (knot1 - knot0) - T[:3, :3] @ knot_G
-        poses.append(T)
-        if k > 0:
-            qs.append(inverse_kinematics(T, qs[-1]))
-    return np.array(poses), np.array(qs)
+    poses = straight_path_poses(UR5E, q0, q1, np.arange(n + 1) / n, KNOT_LED)
+    qs = [np.asarray(q0, float)]
+    for T in poses[1:]:
+        qs.append(inverse_kinematics(T, qs[-1]))
+    return poses, np.array(qs)
 
 
 def plain_ibvs(cameras: CameraRig, q0, q_goal, delay: int, duration: float) -> dict:
@@ -205,9 +198,7 @@ def measure(
     T0, T1 = UR5E.forward_kinematics(q0), UR5E.forward_kinematics(q1)
     leds0, leds1 = led_positions_from_q(q0, UR5E), led_positions_from_q(q1, UR5E)
     poses, qs = screw_path(q0, q1, path_steps)
-    path_leds = (
-        np.einsum("kij,mj->kmi", poses[:, :3, :3], LED_POSITIONS_GRIPPER) + poses[:, None, :3, 3]
-    )
+    path_leds = led_positions_at_poses(poses)
     exploration = np.array([led_positions_from_q(q, UR5E) for q in exploration_poses(q0)])
     manipulability = [
         np.sqrt(abs(np.linalg.det(geometric_jacobian(q) @ geometric_jacobian(q).T))) for q in qs

@@ -31,14 +31,17 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from drake_ibvs.analysis.metrics import pose_error
 from drake_ibvs.diagram.scenario import Scenario, load_scenario
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.station.arms import arm_named
 from drake_ibvs.station.cameras import rig_cameras
-from drake_ibvs.station.robot import LED_POSITIONS_GRIPPER, led_positions_from_q
+from drake_ibvs.station.robot import (
+    led_positions_at_poses,
+    led_positions_from_q,
+    straight_path_poses,
+)
 from drake_ibvs.vision.pinhole import CameraRig
 
 __all__ = ["TaskSampling", "load_task", "random_task", "task_names"]
@@ -98,17 +101,6 @@ def _in_view(rig: CameraRig, points_W: np.ndarray, margin_px: float) -> bool:
     return bool(rig.in_image(uv, margin_px).all())
 
 
-def _straight_path(
-    T0: np.ndarray, T1: np.ndarray, knot0: np.ndarray, knot1: np.ndarray, knot: int, fractions
-) -> np.ndarray:
-    """(K, M, 3) LED centres along the ideal path: knot LED on the segment, slerp rotation."""
-    key_rotations = Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]]))
-    rotations = Slerp([0.0, 1.0], key_rotations)(fractions).as_matrix()  # (K, 3, 3)
-    offsets = LED_POSITIONS_GRIPPER - LED_POSITIONS_GRIPPER[knot]  # (M, 3), flange axes
-    knots = (1.0 - fractions)[:, None] * knot0 + fractions[:, None] * knot1  # (K, 3)
-    return knots[:, None, :] + np.einsum("kij,mj->kmi", rotations, offsets)
-
-
 @functools.cache
 def _centre_poses(robot: str) -> tuple[np.ndarray, ...]:
     """(1 + G, 6): the family's initial pose and its G goal poses, the centres of the draws."""
@@ -164,7 +156,7 @@ def random_task(
         angle = np.degrees(pose_error(T0, T1)[1])
         if distance < sampling.min_distance_m or angle < sampling.min_rotation_deg:
             continue
-        path = _straight_path(T0, T1, leds0[knot], leds1[knot], knot, fractions)
+        path = led_positions_at_poses(straight_path_poses(arm, q0, q1, fractions, knot))
         if not _in_view(rig, path, sampling.margin_px):
             continue
         explored = [

@@ -2,9 +2,8 @@
 Table II). Ground truth from the arm's DH model and the true cameras: for evaluation only,
 nothing of it reaches the planner, the estimator or the controller.
 
-The straight path is the one the planner synthesises (docs/design.md §2): the knot LED moves on
-the segment between its initial and goal positions, and the gripper turns about it, uniformly,
-about the one axis of the rotation from the initial to the goal orientation.
+The straight path is :func:`~drake_ibvs.station.robot.straight_path_poses`, the one the
+planner synthesises (docs/design.md §2).
 """
 
 from __future__ import annotations
@@ -13,38 +12,17 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.station.arms import Arm
-from drake_ibvs.station.robot import LED_POSITIONS_GRIPPER, led_positions_from_q
+from drake_ibvs.station.robot import led_positions_from_q, straight_path_poses
 from drake_ibvs.vision.pinhole import CameraRig, PinholeCamera
 
 __all__ = ["images_at", "path_joint_angles", "solve_ik", "straight_path_poses"]
 
 #: Largest accepted IK residual: position (m) and rotation (rad).
 IK_TOLERANCE = (1e-6, 1e-6)
-
-
-def straight_path_poses(
-    arm: Arm, initial_q: Sequence[float], goal_q: Sequence[float], fractions, knot_index: int
-) -> np.ndarray:
-    """(K, 4, 4) flange poses along the straight path, at the K ``fractions`` of the way (0..1).
-
-    The knot LED ``knot_index`` is at ``(1 - s) p0 + s p1`` and the orientation at the slerp
-    ``R0 (R0^T R1)^s``.
-    """
-    fractions = np.asarray(fractions, dtype=float)
-    T0, T1 = arm.forward_kinematics(initial_q), arm.forward_kinematics(goal_q)
-    knot = LED_POSITIONS_GRIPPER[knot_index]
-    knot0, knot1 = T0[:3, :3] @ knot + T0[:3, 3], T1[:3, :3] @ knot + T1[:3, 3]
-    key_rotations = Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]]))
-    rotations = Slerp([0.0, 1.0], key_rotations)(fractions).as_matrix()  # (K, 3, 3)
-    knots = (1.0 - fractions)[:, None] * knot0 + fractions[:, None] * knot1  # (K, 3)
-    poses = np.tile(np.eye(4), (len(fractions), 1, 1))
-    poses[:, :3, :3] = rotations
-    poses[:, :3, 3] = knots - rotations @ knot
-    return poses
 
 
 def _pose_residual(arm: Arm, q: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import FixedOffsetFrame, Frame, ModelInstanceIndex, RevoluteJoint
+from scipy.spatial.transform import Rotation, Slerp
 
 from drake_ibvs.station.arms import PUMA560, Arm
 
@@ -37,8 +38,10 @@ __all__ = [
     "FramePositions",
     "RobotModel",
     "add_robot",
+    "led_positions_at_poses",
     "led_positions_from_q",
     "model_path",
+    "straight_path_poses",
 ]
 
 LED_NAMES = tuple(f"led{i}" for i in range(5))
@@ -182,3 +185,32 @@ def led_positions_from_q(q: Sequence[float], arm: Arm = PUMA560) -> np.ndarray:
     """(5, 3) world LED centres from the DH model and ``LED_POSITIONS_GRIPPER`` (no Drake)."""
     T = arm.forward_kinematics(q)
     return LED_POSITIONS_GRIPPER @ T[:3, :3].T + T[:3, 3]
+
+
+def led_positions_at_poses(poses: np.ndarray) -> np.ndarray:
+    """(K, 5, 3) world LED centres at K flange poses (K, 4, 4)."""
+    poses = np.asarray(poses, dtype=float)
+    return LED_POSITIONS_GRIPPER @ np.swapaxes(poses[:, :3, :3], 1, 2) + poses[:, None, :3, 3]
+
+
+def straight_path_poses(
+    arm: Arm, initial_q: Sequence[float], goal_q: Sequence[float], fractions, knot_index: int
+) -> np.ndarray:
+    """(K, 4, 4) flange poses on the straight path from ``initial_q`` to ``goal_q``, at the K
+    ``fractions`` (0..1) of the way: the path the planner synthesises (docs/design.md §2).
+
+    The LED ``knot_index`` is at ``(1 - s) p0 + s p1`` and the orientation at the slerp
+    ``R0 (R0^T R1)^s``: the gripper turns uniformly about one axis, through the knot LED.
+    Ground truth from the DH model, for task generation and evaluation.
+    """
+    fractions = np.asarray(fractions, dtype=float)
+    T0, T1 = arm.forward_kinematics(initial_q), arm.forward_kinematics(goal_q)
+    knot = LED_POSITIONS_GRIPPER[knot_index]
+    knot0, knot1 = T0[:3, :3] @ knot + T0[:3, 3], T1[:3, :3] @ knot + T1[:3, 3]
+    key_rotations = Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]]))
+    rotations = Slerp([0.0, 1.0], key_rotations)(fractions).as_matrix()  # (K, 3, 3)
+    knots = (1.0 - fractions)[:, None] * knot0 + fractions[:, None] * knot1  # (K, 3)
+    poses = np.tile(np.eye(4), (len(fractions), 1, 1))
+    poses[:, :3, :3] = rotations
+    poses[:, :3, 3] = knots - rotations @ knot
+    return poses
