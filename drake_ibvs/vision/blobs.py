@@ -128,15 +128,10 @@ def detect_colored_blobs(
     centroids = np.full((m, 2), np.nan)
     found = np.zeros(m, dtype=bool)
     for k in range(m):
-        colour_mask = (labels_by_colour == k).view(np.uint8)
-        if cv2.countNonZero(colour_mask) < min_area:
+        components = _colour_components(labels_by_colour, k, min_area)
+        if components is None:
             continue
-        # Label only the bounding box of this colour's pixels (every component of the colour
-        # lies in it, so the result is that of the whole image; an LED covers ~100 of the
-        # image's 9e4 pixels).
-        c0, r0, w, h = cv2.boundingRect(colour_mask)
-        mask = colour_mask[r0 : r0 + h, c0 : c0 + w]
-        _, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        labels, stats, cents, c0, r0 = components
         areas = stats[1:, cv2.CC_STAT_AREA]
         j = 1 + int(np.argmax(areas))
         if stats[j, cv2.CC_STAT_AREA] < min_area:
@@ -147,6 +142,25 @@ def detect_colored_blobs(
             centroids[k] = (c0 + cents[j][0], r0 + cents[j][1])
         found[k] = True
     return centroids, found
+
+
+def _colour_components(
+    labels_by_colour: np.ndarray, k: int, min_area: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int] | None:
+    """The 8-connected components of colour k's pixels: (labels, stats, centroids) of
+    ``cv2.connectedComponentsWithStats`` over their bounding box, at offset (c0, r0); None
+    when the colour has fewer than ``min_area`` pixels.
+
+    Only the bounding box is labelled: every component of the colour lies in it, so the result
+    is that of the whole image (an LED covers ~100 of the image's 9e4 pixels).
+    """
+    colour_mask = (labels_by_colour == k).view(np.uint8)
+    if cv2.countNonZero(colour_mask) < min_area:
+        return None
+    c0, r0, w, h = cv2.boundingRect(colour_mask)
+    mask = colour_mask[r0 : r0 + h, c0 : c0 + w]
+    _, labels, stats, cents = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    return labels, stats, cents, c0, r0
 
 
 def _filled_component(
@@ -260,12 +274,10 @@ def find_blob_candidates(
     )
     blobs: list[list[Blob]] = []
     for k in range(m):
-        colour_mask = (labels_by_colour == k).view(np.uint8)
+        components = _colour_components(labels_by_colour, k, min_area)
         found: list[Blob] = []
-        if cv2.countNonZero(colour_mask) >= min_area:
-            c0, r0, w, h = cv2.boundingRect(colour_mask)
-            mask = colour_mask[r0 : r0 + h, c0 : c0 + w]
-            _, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if components is not None:
+            labels, stats, _, c0, r0 = components
             areas = stats[1:, cv2.CC_STAT_AREA]
             for j in 1 + np.argsort(-areas, kind="stable")[:max_blobs]:
                 if stats[j, cv2.CC_STAT_AREA] < min_area:
