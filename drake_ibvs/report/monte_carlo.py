@@ -86,11 +86,14 @@ def run_monte_carlo(
     figures = write_report(directory, rows, controllers)
     sizes = np.array([task_size(name) for name in names])  # (T, 2)
     position = {name: i for i, name in enumerate(names)}
+    good = {
+        controller: converged_in_view([r for r in rows if r["controller"] == controller])
+        for controller in controllers
+    }
     success = {}
     for controller in controllers:
         ok = np.zeros(len(names), dtype=bool)
-        for row in converged_in_view([r for r in rows if r["controller"] == controller]):
-            ok[position[row["task"]]] = True
+        ok[[position[row["task"]] for row in good[controller]]] = True
         success[controller] = ok
     bins = {}
     for column, (key, label, step) in enumerate(
@@ -104,10 +107,7 @@ def run_monte_carlo(
             )
         )
     deviation = {
-        controller: [
-            row["summary"]["max_path_deviation_mm"]
-            for row in converged_in_view([r for r in rows if r["controller"] == controller])
-        ]
+        controller: [row["summary"]["max_path_deviation_mm"] for row in good[controller]]
         for controller in controllers
     }
     return {

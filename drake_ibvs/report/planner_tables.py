@@ -27,6 +27,7 @@ from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.planner import DEFAULT_METHOD, PlanResult
 from drake_ibvs.report import ground_truth
 from drake_ibvs.station.arms import arm_named
+from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner
 
 __all__ = ["PlannerInputs", "eigenvalue_table", "planner_inputs", "view_table"]
 
@@ -48,7 +49,7 @@ class PlannerInputs:
     """
 
     scenario: Scenario
-    planner: object
+    planner: ImageTrajectoryPlanner
     initial: np.ndarray
     exploration_views: np.ndarray
     cameras: tuple
@@ -81,16 +82,15 @@ def planner_inputs(scenario: Scenario) -> PlannerInputs:
     simulator.Initialize()
     planner = handles.planner
     simulator.AdvanceTo(planner.plan_time - 0.5 * scenario.camera_period)
-    memory = planner.get_memory(planner.GetMyContextFromRoot(simulator.get_context()))
-    if memory.initial is None:
+    planner_context = planner.GetMyContextFromRoot(simulator.get_context())
+    initial = planner.get_initial_features(planner_context)
+    if initial is None:
         raise DrakeIbvsError(f"{scenario.name}: no complete initial image to plan from.")
     return PlannerInputs(
         scenario=handles.scenario,
         planner=planner,
-        initial=memory.initial.copy(),
-        exploration_views=planner.get_exploration_views(
-            planner.GetMyContextFromRoot(simulator.get_context())
-        ),
+        initial=initial,
+        exploration_views=planner.get_exploration_views(planner_context),
         cameras=tuple(handles.cameras),
     )
 
