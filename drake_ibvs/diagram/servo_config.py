@@ -21,6 +21,7 @@ from drake_ibvs.control.jacobian_update import (
     DEFAULT_MIN_JOINT_STEP,
 )
 from drake_ibvs.control.modes import EXPLORATION_VIEW_USES, REFERENCES
+from drake_ibvs.control.pacing import PACE_WHEN, TrackingPace
 from drake_ibvs.control.timing import DEFAULT_MIN_DURATION, DEFAULT_PEAK_FEATURE_SPEED
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry import ESTIMATORS
@@ -208,6 +209,11 @@ class PlannerConfig:
         peak_feature_speed: v_peak (px/s) of the trajectory-duration rule.
         min_duration: minimum trajectory duration (s).
         duration: a fixed trajectory duration (s); null = from the rule.
+        pace_tracking_error_px: [start, stop] (px): s*(t) slows while the RMS tracking error
+            of the points seen is over start, to ``pace_min_rate`` at stop
+            (:class:`~drake_ibvs.control.pacing.TrackingPace`); null = as timed.
+        pace_min_rate: the slowest rate of a paced reference, in [0, 1).
+        pace_when: "faults" (pace only while a point is missing or a frame stale) or "always".
     """
 
     reference: str = "planned"
@@ -219,10 +225,21 @@ class PlannerConfig:
     peak_feature_speed: float = DEFAULT_PEAK_FEATURE_SPEED
     min_duration: float = DEFAULT_MIN_DURATION
     duration: float | None = None
+    pace_tracking_error_px: list[float] | None = None
+    pace_min_rate: float = 0.25
+    pace_when: str = "faults"
+
+    def tracking_pace(self) -> TrackingPace | None:
+        """The :class:`TrackingPace` these settings give, or None."""
+        if self.pace_tracking_error_px is None:
+            return None
+        start, stop = self.pace_tracking_error_px
+        return TrackingPace(start, stop, self.pace_min_rate, self.pace_when)
 
     def validate(self, where: str) -> None:
         choices = (
             ("planner.reference", self.reference, REFERENCES),
+            ("planner.pace_when", self.pace_when, PACE_WHEN),
             ("planner.exploration_views_as", self.exploration_views_as, EXPLORATION_VIEW_USES),
         )
         if self.method is not None:
@@ -241,3 +258,13 @@ class PlannerConfig:
         _positive(where, "planner.min_duration", self.min_duration, " s")
         if self.duration is not None:
             _positive(where, "planner.duration", self.duration, " s (null = from the rule)")
+        pace = self.pace_tracking_error_px
+        if pace is not None and len(pace) != 2:
+            raise DrakeIbvsError(
+                f"{where}: planner.pace_tracking_error_px must be [start, stop] (px) or null, "
+                f"got {pace}."
+            )
+        try:
+            self.tracking_pace()
+        except DrakeIbvsError as error:
+            raise DrakeIbvsError(f"{where}: planner.pace_*: {error}") from None

@@ -103,6 +103,7 @@ class VisualServo(Diagram):
                 min_duration=planner.min_duration,
                 duration=planner.duration,
                 reference=planner.reference,
+                pace=planner.tracking_pace(),
             ),
         )
         self.estimator = None

@@ -9,7 +9,9 @@ Ports (M feature points):
   invisible points;
 * input ``hold`` (1, optional): while 1.0 (sampled each period) s*(t) stands still and
   ds*/dt is 0; afterwards the reference goes on from where it stood, later by the time held
-  (the controller's ``reexploring``);
+  (the controller's ``hold_reference``);
+* input ``fresh`` (1, optional): 0.0 while ``features`` repeats an old frame (a lost frame);
+  with a ``pace``, it counts as a fault, and the pace is not judged on a stale frame;
 * output ``reference`` (4M): s*(t) (pixels); NaN until the plan exists ("not ready");
 * output ``reference_rate`` (4M): ds*/dt (pixels/s); NaN until the plan exists.
 * output ``plan_timing`` (2): [t0, duration] of the planned trajectory (s), NaN before the
@@ -40,6 +42,13 @@ abstract state (an immutable :class:`PlannerMemory`):
    ``plan_time`` (the gripper was never seen whole), or planning fails, a
    :class:`DrakeIbvsError` stops the simulation with the reason.
 
+With a ``pace`` (:class:`~drake_ibvs.control.pacing.TrackingPace`), every period after the plan
+also sets how fast s*(t) advances: at the rate r(e) of the RMS tracking error e of the points
+seen, |s - s*| against the reference of one period before (the features show the arm then),
+always, or (``when="faults"``) from a fault on (a point missing in either image or a stale
+frame) until the arm has caught up (r back at 1). ds*/dt is scaled by the same rate, so the
+feed-forward stays the reference's true rate.
+
 ``reference="direct"`` is the plain IBVS baseline: no planning, s* = goal and ds*/dt = 0 from the
 first sample with t >= ``plan_time`` on (NaN before).
 """
@@ -53,6 +62,7 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, EventStatus, State
 
 from drake_ibvs.control.modes import EXPLORATION_VIEW_USES, REFERENCES
+from drake_ibvs.control.pacing import ReferenceClock, TrackingPace, tracking_error_rms
 from drake_ibvs.control.timing import (
     DEFAULT_MIN_DURATION,
     DEFAULT_PEAK_FEATURE_SPEED,
@@ -103,9 +113,9 @@ class PlannerMemory:
         plan_time: the time the plan was made (t0), or None.
         plan: the planner's result, or None ("direct" mode, or not yet planned).
         trajectory: the time-parameterised reference, or None.
-        held_for: time the reference has stood still so far (s); s*(t) = trajectory(t -
-            held_for).
-        held_at: the trajectory time at which it stands now (s), or None (not held).
+        clock: the trajectory time tau(t) of s*(t) = trajectory(tau(t)), from the plan on
+            (None before): its rate is 0 while held, below 1 while paced.
+        pacing: a fault was seen and the arm has not caught up since (``pace`` "faults").
     """
 
     initial: np.ndarray | None = None
@@ -114,12 +124,17 @@ class PlannerMemory:
     plan_time: float | None = None
     plan: PlanResult | None = None
     trajectory: ImageTrajectory | None = None
-    held_for: float = 0.0
-    held_at: float | None = None
+    clock: ReferenceClock | None = None
+    pacing: bool = False
 
     def trajectory_time(self, t: float) -> float:
         """The time along the trajectory at simulation time t (s)."""
-        return self.held_at if self.held_at is not None else t - self.held_for
+        return t if self.clock is None else self.clock.at(t)
+
+    @property
+    def rate(self) -> float:
+        """d tau / dt now: 1 as planned, 0 while held, in between while paced."""
+        return 1.0 if self.clock is None else self.clock.rate
 
     def __deepcopy__(self, memo: dict) -> PlannerMemory:
         # Immutable (every update stores a new one), so Drake's state clones need no copy:
@@ -153,6 +168,7 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         duration: a fixed trajectory duration T (s) instead of the rule, or None.
         num_samples: rows of the dense table of the plan (fractions 0..1).
         reference: "planned" (default) or "direct" (s* = goal, the plain IBVS baseline).
+        pace: slow s*(t) while the arm falls behind it (module docstring), or None.
     """
 
     def __init__(
@@ -174,6 +190,7 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         duration: float | None = None,
         num_samples: int = DEFAULT_TABLE_SAMPLES,
         reference: str = "planned",
+        pace: TrackingPace | None = None,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -239,10 +256,14 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         self._duration = None if duration is None else float(duration)
         self._num_samples = int(num_samples)
         self._reference = reference
+        if pace is not None and not isinstance(pace, TrackingPace):
+            raise DrakeIbvsError(f"pace must be a TrackingPace or None, got {pace!r}.")
+        self._pace = pace
         self._memo: dict[str, tuple[ImageTrajectory, float, np.ndarray]] = {}
 
         self._features_port = self.DeclareVectorInputPort("features", self._num_features)
         self._hold_port = self.DeclareVectorInputPort("hold", 1)
+        self._fresh_port = self.DeclareVectorInputPort("fresh", 1)
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(PlannerMemory()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self._period, 0.0, self._update)
         prerequisites = {self.time_ticket(), self.abstract_state_ticket(self._memory_index)}
@@ -288,6 +309,11 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         return self._reference
 
     @property
+    def pace(self) -> TrackingPace | None:
+        """The tracking pace, or None (s*(t) as timed, but for ``hold``)."""
+        return self._pace
+
+    @property
     def goal_features(self) -> np.ndarray:
         """(4M,) the goal image."""
         return self._goal.copy()
@@ -308,7 +334,8 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
 
     def get_trajectory_time(self, context: Context) -> float | None:
         """How far along the trajectory s*(t) is at ``context``'s time (s, from t0 on: the time
-        held by ``hold`` does not count), or None before the plan."""
+        held by ``hold`` does not count, paced time counts at its rate), or None before the
+        plan."""
         memory = self.get_memory(context)
         return None if memory.trajectory is None else memory.trajectory_time(context.get_time())
 
@@ -374,17 +401,15 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
     def _update(self, context: Context, state: State) -> EventStatus:
         memory = self.get_memory(context)
         if memory.started:
-            held = memory.held_at is not None
-            hold = self._hold_port.HasValue(context) and self._hold_port.Eval(context)[0] > 0.5
-            if memory.trajectory is None or hold == held:
+            if memory.trajectory is None:
+                return EventStatus.DidNothing()
+            t = context.get_time()
+            rate, pacing = self._rate(context, memory, t)
+            if rate == memory.rate and pacing == memory.pacing:
                 # DidNothing keeps the state (and the cached outputs) instead of re-storing
                 # it, which would force s*(t) to be recomputed per reader.
                 return EventStatus.DidNothing()
-            t = context.get_time()
-            if hold:
-                memory = replace(memory, held_at=memory.trajectory_time(t))
-            else:
-                memory = replace(memory, held_for=t - memory.held_at, held_at=None)
+            memory = replace(memory, clock=memory.clock.with_rate(t, rate), pacing=pacing)
             state.get_mutable_abstract_state(self._memory_index).set_value(memory)
             return EventStatus.Succeeded()
         t = context.get_time()
@@ -417,6 +442,25 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)
         return EventStatus.Succeeded()
 
+    def _rate(self, context: Context, memory: PlannerMemory, t: float) -> tuple[float, bool]:
+        """(rate, pacing) from time t on: the reference's rate, 0 while held, else the pace's
+        (or 1); and whether the pace goes on judging (a fault seen, not caught up with)."""
+        if self._hold_port.HasValue(context) and self._hold_port.Eval(context)[0] > 0.5:
+            return 0.0, memory.pacing
+        trajectory, tau = memory.trajectory, memory.trajectory_time(t)
+        if self._pace is None or tau >= trajectory.t_end:
+            return 1.0, False
+        stale = self._fresh_port.HasValue(context) and self._fresh_port.Eval(context)[0] < 0.5
+        s = self._features_port.Eval(context)
+        if stale:  # an old frame shows nothing new of the arm: keep the rate
+            return max(memory.rate, self._pace.min_rate), True
+        fault = not np.all(np.isfinite(s))
+        if self._pace.when == "faults" and not (fault or memory.pacing):
+            return 1.0, False
+        shown = trajectory.value(memory.trajectory_time(t - self._period))
+        rate = self._pace.rate(tracking_error_rms(s, shown))
+        return rate, fault or rate < 1.0
+
     def _make_plan(self, memory: PlannerMemory, t: float) -> PlannerMemory:
         """Plan from ``memory`` at time t; returns the memory with the plan stored."""
         assert memory.initial is not None
@@ -441,7 +485,14 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
                 f"{0 if self._calibration is None else self._calibration.shape[1]} calibration "
                 f"points): {error}"
             ) from error
-        return replace(memory, started=True, plan_time=t, plan=plan, trajectory=trajectory)
+        return replace(
+            memory,
+            started=True,
+            plan_time=t,
+            plan=plan,
+            trajectory=trajectory,
+            clock=ReferenceClock(t, t),
+        )
 
     # ---- outputs
 
@@ -480,11 +531,12 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
 
     def _calc_reference_rate(self, context: Context, output: BasicVector) -> None:
         memory = self.get_memory(context)
-        if memory.trajectory is not None and memory.held_at is not None:
+        if memory.trajectory is not None and memory.rate == 0.0:
             output.SetFromVector(np.zeros(self._num_features))
         elif memory.trajectory is not None:
             t = memory.trajectory_time(context.get_time())
-            output.SetFromVector(self._trajectory_at("rate", memory.trajectory, t))
+            rate = self._trajectory_at("rate", memory.trajectory, t)
+            output.SetFromVector(rate if memory.rate == 1.0 else memory.rate * rate)
         elif self._reference == "direct" and memory.started:
             output.SetFromVector(np.zeros(self._num_features))
         else:

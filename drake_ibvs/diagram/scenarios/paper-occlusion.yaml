@@ -104,6 +104,13 @@ planner:
   peak_feature_speed: 40.0
   min_duration: 5.0
   duration: null        # null = from the image path length and peak_feature_speed
+  # Not in the paper: from a fault on (an LED unseen, a stale frame) until the arm has caught
+  # up, s*(t) slows while the RMS tracking error of the LEDs seen is over 5 px, to 0.1 of its
+  # pace at 12 px: a reference that runs on while the seen LEDs fall behind carries the
+  # unseen ones out of the image (benchmarks/README.md, "faults.py").
+  pace_tracking_error_px: [5.0, 12.0]
+  pace_min_rate: 0.1
+  pace_when: faults
 simulation:
   # Case 2's planned runs settle later than case 1's (seeds 0-59, planned + broyden: converged
   # by 16.6-37.3 s, case 1 by 25.1 s); with 30 s two of the 60 were cut off while settling at
