@@ -77,6 +77,15 @@ FRAME_PRIOR: dict[str, tuple[float, float] | None] = {"two_poses": (5.0, 1.0), "
 PRIOR_INFORMATION_RATIO = 1.1
 #: Levenberg-Marquardt steps of the pixel-only refit.
 FREE_ITERATIONS = 200
+#: The priors contradict the pixels when the fit with them has an RMS pixel residual above
+#: this multiple of the pixel-only refit's (:func:`prior_conflict`): cameras that are not
+#: square-pixel cameras aimed at the points (a real rig's K may have a skew, an aspect far
+#: from 1 and its principal point off the image) cannot be bent onto the priors' model
+#: without bending the motion. The fit is then redone with the priors' weights times
+#: :data:`CONFLICT_PRIOR_SCALE`: weak enough that the pixels decide, still strong enough to
+#: choose along the directions the pixels leave free.
+PRIOR_CONFLICT_RATIO = 1.5
+CONFLICT_PRIOR_SCALE = 0.1
 
 
 def _image_frame_prior(recon: Reconstruction, weights: tuple[float, float]) -> ImageFramePrior:
@@ -136,6 +145,7 @@ def _unbiased(
     scene_points: np.ndarray,
     prior_weight: float,
     frame_prior: ImageFramePrior | None,
+    free: tuple[EuclideanModel, np.ndarray] | None = None,
 ) -> tuple[EuclideanModel, BundleCovariance]:
     """The fit to plan from, and its covariance: `model`, or where the priors only bias it,
     the same fit on the pixels alone.
@@ -145,8 +155,9 @@ def _unbiased(
     (:data:`PRIOR_INFORMATION_RATIO`) and can only pull the fit off the maximum-likelihood
     one; on a critical motion (every motion and the rig's relative pose turns about parallel
     axes, as on a turntable) the metric upgrade is ambiguous, and the pull is a bias of the
-    angle of up to a few standard deviations. The pixel-only fit is then kept, when it still
-    leaves every point on one side of its plane at infinity.
+    angle of up to a few standard deviations. The pixel-only fit (`free`, the model and its
+    parameters, when already computed) is then kept, when it still leaves every point on one
+    side of its plane at infinity.
     """
     covariance = BundleCovariance(
         recon.images, canonical[1], model_parameters(model), prior_weight, frame_prior,
@@ -156,13 +167,55 @@ def _unbiased(
         return model, covariance
     if not covariance.without_priors().angle_sd <= PRIOR_INFORMATION_RATIO * covariance.angle_sd:
         return model, covariance
-    free, parameters = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
+    if free is None:
+        free = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
+    free, parameters = free
     if not is_admissible(free, canonical, scene_points):
         return model, covariance
     return free, BundleCovariance(
         recon.images, canonical[1], parameters, 0.0, None, scene_points,
         recon.scene_correspondences,
     )  # fmt: skip
+
+
+def _adjust(
+    recon: Reconstruction, planes: list[np.ndarray], scene_points: np.ndarray, prior_scale: float
+) -> tuple[list[EuclideanModel], EuclideanModel | None, ImageFramePrior | None]:
+    """The adjusted fits from `planes` (canonical frame), the most plausible of them (None if
+    none) and the frame prior used; the priors' weights times `prior_scale`."""
+    G = recon.frame
+    poses = recon.poses @ G
+    canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
+    case = "two_poses" if len(poses) == 2 else "extra_poses"
+    keep, iterations = POLISH[case]
+    weights = FRAME_PRIOR[case]
+    frame_prior = (
+        None
+        if weights is None
+        else _image_frame_prior(recon, (prior_scale * weights[0], prior_scale * weights[1]))
+    )
+    finals = screen_candidates(
+        poses,
+        recon.images,
+        canonical,
+        planes,
+        keep,
+        SCREEN_ITERATIONS[case],
+        iterations,
+        PRUNE_RATIO,
+        scene_points,
+        prior_scale * INTRINSICS_PRIOR[case] * recon.epipolar_rms_px,
+        frame_prior,
+    )
+    if not finals:
+        return finals, None, frame_prior
+    return finals, most_plausible(finals, canonical, SIMILAR_FIT, scene_points), frame_prior
+
+
+def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
+    """True if the priors' fit `model` explains the pixels much worse than `free`, the same
+    fit refined on the pixels alone (:data:`PRIOR_CONFLICT_RATIO`, with the noise floor)."""
+    return model.rms_px > PRIOR_CONFLICT_RATIO * free.rms_px + POOR_FIT_FLOOR_PX
 
 
 def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
@@ -190,31 +243,26 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     if not planes:
         return estimate_linear(recon)
     case = "two_poses" if len(poses) == 2 else "extra_poses"
-    keep, iterations = POLISH[case]
     scene_points = recon.scene_points @ G
-    prior_weight = INTRINSICS_PRIOR[case] * recon.epipolar_rms_px
-    frame_weights = FRAME_PRIOR[case]
-    frame_prior = None if frame_weights is None else _image_frame_prior(recon, frame_weights)
-    finals = screen_candidates(
-        poses,
-        recon.images,
-        canonical,
-        planes,
-        keep,
-        SCREEN_ITERATIONS[case],
-        iterations,
-        PRUNE_RATIO,
-        scene_points,
-        prior_weight,
-        frame_prior,
-    )
-    if not finals:
+    finals, model, frame_prior = _adjust(recon, planes, scene_points, 1.0)
+    if model is None:
         raise DrakeIbvsError(
             "no plane at infinity consistent with the gripper points was found: the "
             "stereo views are inconsistent with one rigid gripper; check the "
             "correspondences"
         )
-    model = most_plausible(finals, canonical, SIMILAR_FIT, scene_points)
+    prior_weight = INTRINSICS_PRIOR[case] * recon.epipolar_rms_px
+    free = None
+    if prior_weight > 0 or frame_prior is not None:
+        free = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
+        if prior_conflict(model, free[0]):
+            weak_finals, weak_model, weak_frame = _adjust(
+                recon, planes, scene_points, CONFLICT_PRIOR_SCALE
+            )
+            if weak_model is not None:
+                finals, model, frame_prior = weak_finals, weak_model, weak_frame
+                prior_weight *= CONFLICT_PRIOR_SCALE
+                free = None
     warnings = ()
     limit = POOR_FIT_RATIO * recon.epipolar_rms_px + POOR_FIT_FLOOR_PX
     if model.rms_px > limit:
@@ -225,7 +273,9 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
             "extra_poses",
         )
     kept = model
-    model, covariance = _unbiased(model, recon, canonical, scene_points, prior_weight, frame_prior)
+    model, covariance = _unbiased(
+        model, recon, canonical, scene_points, prior_weight, frame_prior, free
+    )
     alternatives = [
         model_parameters(fit)
         for fit in finals

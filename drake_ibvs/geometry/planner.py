@@ -10,7 +10,11 @@ import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
-from drake_ibvs.geometry.degeneracy import check_half_turn, input_degeneracy_warnings
+from drake_ibvs.geometry.degeneracy import (
+    check_half_turn,
+    input_degeneracy_warnings,
+    noise_level_px,
+)
 from drake_ibvs.geometry.distortion import (
     distort_division,
     estimate_division_distortion,
@@ -18,6 +22,7 @@ from drake_ibvs.geometry.distortion import (
 )
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
 from drake_ibvs.geometry.image_shift import image_shift
+from drake_ibvs.geometry.outliers import inconsistent_points
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
 from drake_ibvs.geometry.reconstruction import Reconstruction, reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
@@ -269,15 +274,25 @@ def _spread_subset(images: np.ndarray, first: int, count: int) -> np.ndarray:
 
 
 def _estimate_from_subset(recon: Reconstruction, method: str, knot_index: int) -> MotionEstimate:
-    """The estimator's motion from at most :data:`MAX_MOTION_POINTS` gripper points.
+    """The estimator's motion from at most :data:`MAX_MOTION_POINTS` gripper points, leaving
+    out those that do not move rigidly with the others (:mod:`~drake_ibvs.geometry.outliers`;
+    never the knot point), with a warning that names them.
 
     The other points keep their triangulation (the same frame and cameras), so the views
     of all of them can be synthesised.
     """
     num_points = recon.poses.shape[1]
-    if num_points <= MAX_MOTION_POINTS:
+    outliers, residuals = inconsistent_points(recon)
+    outliers[knot_index] = False
+    if num_points <= MAX_MOTION_POINTS and not outliers.any():
         return ESTIMATORS[method](recon)
-    subset = _spread_subset(recon.images, knot_index, MAX_MOTION_POINTS)
+    kept = np.flatnonzero(~outliers)
+    chosen = _spread_subset(
+        recon.images[:, :, kept],
+        int(np.searchsorted(kept, knot_index)),
+        min(MAX_MOTION_POINTS, len(kept)),
+    )
+    subset = kept[chosen]
     estimate = ESTIMATORS[method](
         replace(recon, poses=recon.poses[:, subset], images=recon.images[:, :, subset])
     )
@@ -289,7 +304,22 @@ def _estimate_from_subset(recon: Reconstruction, method: str, knot_index: int) -
         def uncertainty(fractions, knot, inner=estimate.uncertainty):
             return inner(fractions, int(np.searchsorted(subset, knot)))
 
-    return replace(estimate, points=points, goal_points=goal_points, uncertainty=uncertainty)
+    warnings = estimate.warnings
+    if outliers.any():
+        names = ", ".join(str(i) for i in np.flatnonzero(outliers))
+        warnings = warnings + (
+            f"gripper points {names} do not move rigidly with the others (they are "
+            f"{np.min(residuals[outliers]):.1f} px or more off the others' motion, against an "
+            f"image noise of {noise_level_px(recon):.2f} px): the motion is estimated without "
+            "them, and their views follow it; check their tracks",
+        )
+    return replace(
+        estimate,
+        points=points,
+        goal_points=goal_points,
+        uncertainty=uncertainty,
+        warnings=warnings,
+    )
 
 
 def _plan(

@@ -1,0 +1,141 @@
+"""Gripper points that do not move with the others, found from the pixels alone.
+
+A tracked point that slips to another feature between the poses (real trackers do this:
+on the Oxford turntable, 1-5 of 40 tracks per window are 2-34 px off any rigid motion)
+is not part of the rigid gripper, and a least-squares fit of the motion bends to explain it.
+The test is projective, so it needs no camera model: for a motion H_j of pose 0 to pose j,
+a point of the rigid gripper is one 3-D point X seen by the 2J cameras P, P', P H_j, P' H_j;
+its residual is the largest pixel error of the best such X (a linear triangulation). The
+motions come from a consensus of small samples (MSAC, Torr & Zisserman 2000: the sample
+whose DLT motions leave the smallest truncated cost), refitted on the points it explains.
+A point is inconsistent when its residual exceeds :data:`OUTLIER_SIGMAS` times the image
+noise the planner sees (F's epipolar RMS,
+:func:`~drake_ibvs.geometry.degeneracy.noise_level_px`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drake_ibvs.geometry.degeneracy import noise_level_px
+from drake_ibvs.geometry.reconstruction import Reconstruction
+
+#: A point is inconsistent when its residual exceeds this many noise standard deviations.
+OUTLIER_SIGMAS = 8.0
+#: The test needs this many gripper points: the DLT's sample takes 5 (H's 15 degrees of
+#: freedom), and with few more every point is in most samples.
+MIN_POINTS = 8
+#: If more than this fraction of the points are inconsistent, the pixels do not fit the
+#: model (a lens distortion, a non-rigid gripper), and no point is singled out.
+MAX_OUTLIER_FRACTION = 0.25
+#: Random samples of :data:`SAMPLE_SIZE` points; the generator is seeded, so a plan is
+#: reproducible. 100 samples of 5 all miss the points of a gripper with 25 % inconsistent
+#: ones with probability (1 - 0.75^5)^100 ~ 2e-12.
+SAMPLES = 100
+SAMPLE_SIZE = 5
+SEED = 0
+
+
+def rigid_residuals_px(
+    cameras: tuple[np.ndarray, np.ndarray], images: np.ndarray, motions: np.ndarray
+) -> np.ndarray:
+    """`(..., M)` each point's largest pixel error if it moves by `motions` `(..., J - 1, 4, 4)`.
+
+    `images` `(J, 2, M, 2)` pixels at every pose (left, right), `cameras` the `(3, 4)` P,
+    P' of the frame the motions are in. Every point is triangulated linearly from the 2J
+    cameras P H_j, P' H_j (H_0 = I) and reprojected.
+    """
+    P, P2 = cameras
+    motions = np.asarray(motions, dtype=float)
+    eye = np.broadcast_to(np.eye(4), motions.shape[:-3] + (1, 4, 4))
+    motions = np.concatenate([eye, motions], axis=-3)  # (..., J, 4, 4)
+    projections = np.stack([P @ motions, P2 @ motions], axis=-3)  # (..., J, 2, 3, 4)
+    pixels = images[..., None]  # (J, 2, M, 2, 1)
+    cams = projections[..., None, :, :]  # (..., J, 2, 1, 3, 4)
+    rows = pixels * cams[..., 2:, :] - cams[..., :2, :]  # (..., J, 2, M, 2, 4)
+    rows = np.moveaxis(rows, -3, -5)  # (..., M, J, 2, 2, 4)
+    design = rows.reshape(rows.shape[:-4] + (-1, 4))  # (..., M, 4J, 4)
+    design = design / np.linalg.norm(design, axis=-1, keepdims=True)
+    points = np.linalg.eigh(np.swapaxes(design, -1, -2) @ design)[1][..., 0]  # null vector
+    seen = np.einsum("...jcab,...mb->...jcma", projections, points)  # (..., J, 2, M, 3)
+    error = np.linalg.norm(seen[..., :2] / seen[..., 2:] - images, axis=-1)  # (..., J, 2, M)
+    return error.max(axis=(-3, -2))
+
+
+def _normalising_similarities(X: np.ndarray) -> np.ndarray:
+    """`(S, 4, 4)` similarities moving each of `(S, K, 4)` point sets' centroid to 0, mean
+    distance sqrt(3) (:func:`~drake_ibvs.geometry.motion.normalising_similarity`, batched)."""
+    Y = X[..., :3] / X[..., 3:]
+    centroid = Y.mean(axis=-2)
+    scale = np.sqrt(3.0) / np.mean(np.linalg.norm(Y - centroid[:, None], axis=-1), axis=-1)
+    T = np.zeros(X.shape[:1] + (4, 4))
+    T[:, [0, 1, 2], [0, 1, 2]] = scale[:, None]
+    T[:, :3, 3] = -scale[:, None] * centroid
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def sample_motions(X: np.ndarray, X_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`(S, 4, 4)` normalised DLT motions X_goal ~ H X of `(S, K, 4)` point sets, K >= 5, and
+    `(S,)` booleans: True where the sample determines H (eq. 1, batched
+    :func:`~drake_ibvs.geometry.motion.estimate_motion_linear`)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        T, T_goal = _normalising_similarities(X), _normalising_similarities(X_goal)
+    usable = np.all(np.isfinite(T), axis=(1, 2)) & np.all(np.isfinite(T_goal), axis=(1, 2))
+    T, T_goal = (
+        np.where(usable[:, None, None], T, np.eye(4)),
+        np.where(usable[:, None, None], T_goal, np.eye(4)),
+    )
+    A, B = X @ np.swapaxes(T, 1, 2), X_goal @ np.swapaxes(T_goal, 1, 2)  # (S, K, 4)
+    rows = np.zeros(A.shape[:2] + (3, 16))
+    for j in range(3):
+        rows[:, :, j, 4 * j : 4 * j + 4] = B[..., 3:] * A
+        rows[:, :, j, 12:16] = -B[..., j : j + 1] * A
+    design = rows.reshape(len(A), -1, 16)
+    _, singular, vt = np.linalg.svd(design)
+    usable &= singular[:, 14] >= 1e-9 * singular[:, 0]
+    H = np.linalg.inv(T_goal) @ vt[:, -1].reshape(-1, 4, 4) @ T
+    return H / np.linalg.norm(H, axis=(1, 2), keepdims=True), usable
+
+
+def inconsistent_points(recon: Reconstruction) -> tuple[np.ndarray, np.ndarray]:
+    """Which gripper points do not move rigidly with the others, and every point's residual.
+
+    Returns `(M,)` booleans (True: inconsistent) and `(M,)` residuals (px) under the
+    consensus motions. All False when there are fewer than :data:`MIN_POINTS` points or more
+    than :data:`MAX_OUTLIER_FRACTION` of them would be singled out.
+    """
+    poses, images = recon.poses, recon.images
+    count = poses.shape[1]
+    if count < MIN_POINTS:
+        return np.zeros(count, dtype=bool), np.zeros(count)
+    threshold = OUTLIER_SIGMAS * noise_level_px(recon)
+    rng = np.random.default_rng(SEED)
+    samples = np.argsort(rng.random((SAMPLES, count)), axis=1)[:, :SAMPLE_SIZE]
+    fits = [sample_motions(poses[0, samples], X[samples]) for X in poses[1:]]
+    motions, usable = zip(*fits, strict=True)
+    usable = np.all(usable, axis=0)
+    if not usable.any():
+        return np.zeros(count, dtype=bool), np.zeros(count)
+    candidates = np.stack(motions, axis=1)[usable]  # (S, J - 1, 4, 4)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        residuals = rigid_residuals_px(recon.cameras, images, np.array(candidates))
+    residuals = np.where(np.isfinite(residuals), residuals, np.inf)
+    cost = np.minimum(residuals, threshold) ** 2
+    consistent = residuals[np.argmin(cost.sum(axis=1))] <= threshold
+    for _ in range(2):  # refit on the points the consensus explains
+        if consistent.sum() < SAMPLE_SIZE:
+            break
+        inliers = np.flatnonzero(consistent)
+        refit, usable = zip(*(sample_motions(poses[0, inliers][None], X[inliers][None])
+                              for X in poses[1:]), strict=True)  # fmt: skip
+        if not np.all(usable):
+            break
+        with np.errstate(divide="ignore", invalid="ignore"):
+            residuals = rigid_residuals_px(recon.cameras, images, np.concatenate(refit))
+        residuals = np.where(np.isfinite(residuals), residuals, np.inf)
+        consistent = residuals <= threshold
+    outliers = ~consistent
+    if outliers.sum() > MAX_OUTLIER_FRACTION * count:
+        return np.zeros(count, dtype=bool), residuals
+    return outliers, residuals
