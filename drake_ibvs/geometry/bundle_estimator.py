@@ -232,7 +232,10 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     explain the pixels equally well (two poses of five points leave such ties at the
     paper's noise level); so does a weaker prior that the principal points lie near the
     middle of the points seen and the focal lengths are of the order of their extent
-    (:data:`FRAME_PRIOR`); with extra poses the fit uses the pixels alone. A pure rotation
+    (:data:`FRAME_PRIOR`); with extra poses the fit uses the pixels alone. Where the
+    pixels refute the priors (their fit is much worse than the pixel-only refit,
+    :func:`prior_conflict`: a real camera's skew, aspect or principal point), the fit is
+    redone with weaker priors (:data:`CONFLICT_PRIOR_SCALE`). A pure rotation
     without extra poses does not fix A's plane at infinity; the linear estimate is then
     returned for the screw fall-back.
     """
