@@ -1,8 +1,8 @@
 """Gripper points that do not move with the others, found from the pixels alone.
 
-A tracked point that slips to another feature between the poses (real trackers do this:
-on the Oxford turntable, 1-5 of 40 tracks per window are 2-34 px off any rigid motion)
-is not part of the rigid gripper, and a least-squares fit of the motion bends to explain it.
+A tracked point that slips to another feature between the poses (real trackers do this;
+benchmarks/README.md, "Slipped tracks and refuted priors") is not part of the rigid
+gripper, and a least-squares fit of the motion bends to explain it.
 The test is projective, so it needs no camera model: for a motion H_j of pose 0 to pose j,
 a point of the rigid gripper is one 3-D point X seen by the 2J cameras P, P', P H_j, P' H_j;
 its residual is the largest pixel error of the best such X (a linear triangulation). The
