@@ -456,3 +456,47 @@ def test_innovation_gate_lets_a_wrong_estimate_be_corrected():
 def test_bad_gate_parameters_raise(kwargs):
     with pytest.raises(DrakeIbvsError, match="innovation"):
         BroydenJacobianEstimator(M, **kwargs)
+
+
+def test_a_secant_within_the_pixel_noise_is_skipped_after_the_exploration():
+    """Past ``exploration_end``, a joint step whose image change is under the bound makes no
+    update and keeps the previous sample; a larger one updates as usual, and so does a small
+    one during the exploratory moves."""
+    J_true = np.random.default_rng(5).normal(scale=10.0, size=(4 * M, N))  # ~10 px/rad
+    est = BroydenJacobianEstimator(
+        M, method="broyden", min_image_step_px=2.5, exploration_end=0.15
+    )
+    driver = LinearPlantDriver(est, J_true)
+    q = np.zeros(N)
+    driver.sample(q)  # t = 0
+    q = q + 0.1 * np.eye(N)[0]  # ~1 px RMS, but during the exploration: learnt
+    driver.sample(q)  # t = 0.1
+    learnt = driver.jacobian_output()
+    np.testing.assert_allclose(learnt[:, 0], J_true[:, 0], rtol=1e-9)
+
+    q_small = q + 0.1 * np.eye(N)[1]  # ~1 px RMS after the exploration: noise, skipped
+    driver.sample(q_small)  # t = 0.2
+    np.testing.assert_array_equal(driver.jacobian_output(), learnt)
+    q_large = q_small + 0.4 * np.eye(N)[1]  # 0.5 rad from the kept sample: ~5 px, learnt
+    driver.sample(q_large)
+    np.testing.assert_allclose(driver.jacobian_output()[:, 1], J_true[:, 1], rtol=1e-9)
+
+
+def test_a_secant_within_the_noise_still_counts_in_a_reexploration_fit():
+    J_true = np.random.default_rng(6).normal(scale=10.0, size=(4 * M, N))
+    est = BroydenJacobianEstimator(M, method="broyden", min_image_step_px=2.5, refit_steps=2)
+    driver = LinearPlantDriver(est, J_true)
+    est.GetInputPort("reexploring").FixValue(driver.context, [1.0])  # the fit starts here
+    q = np.zeros(N)
+    driver.sample(q)
+    driver.sample(q + 0.1 * np.eye(N)[3])  # ~1 px RMS: learnt, as one of the fit's moves
+    np.testing.assert_allclose(driver.jacobian_output()[:, 3], J_true[:, 3], rtol=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [({"min_image_step_px": -1.0}, "min_image_step_px"), ({"exploration_end": np.inf}, "finite")],
+)
+def test_bad_image_step_parameters_raise(kwargs, message):
+    with pytest.raises(DrakeIbvsError, match=message):
+        BroydenJacobianEstimator(M, **kwargs)

@@ -167,6 +167,8 @@ class EstimatorConfig:
         innovation_gate: k of the outlier gate: skip the rows of a point whose innovation
             |ds - J dq| exceeds k times the median over the points (0: no gate).
         innovation_floor_px: innovations up to this always pass the gate (px).
+        min_image_step_px: after the exploratory moves, skip secants whose RMS image change
+            is under this (px; 0 = off): near the goal they are mostly pixel noise.
     """
 
     forgetting: float = DEFAULT_FORGETTING
@@ -176,6 +178,7 @@ class EstimatorConfig:
     initial_fit: bool = False
     innovation_gate: float = 0.0
     innovation_floor_px: float = DEFAULT_INNOVATION_FLOOR_PX
+    min_image_step_px: float = 0.0
 
     def validate(self, where: str) -> None:
         if not 0.0 < self.forgetting <= 1.0:
@@ -190,6 +193,7 @@ class EstimatorConfig:
         _non_negative(where, "estimator.min_joint_step", self.min_joint_step, " (rad)")
         _non_negative(where, "estimator.innovation_gate", self.innovation_gate, " (0 = off)")
         _non_negative(where, "estimator.innovation_floor_px", self.innovation_floor_px, " (px)")
+        _non_negative(where, "estimator.min_image_step_px", self.min_image_step_px, " (px)")
 
 
 @dataclass

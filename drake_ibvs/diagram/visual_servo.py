@@ -124,6 +124,8 @@ class VisualServo(Diagram):
                     refit_steps=schedule.num_moves,
                     innovation_gate=estimator.innovation_gate,
                     innovation_floor_px=estimator.innovation_floor_px,
+                    min_image_step_px=estimator.min_image_step_px,
+                    exploration_end=schedule.duration + period,
                 ),
             )
             jacobian_port = self.estimator.GetOutputPort("jacobian")

@@ -45,6 +45,13 @@ Updates it cannot trust are skipped:
 * rows of points not seen now or at the previous sample (NaN in ds, left unchanged);
 * stale frames (``fresh`` < 0.5): no update, the previous sample is kept;
 * tiny joint motions (|dq| < ``min_joint_step``);
+* secants within the pixel noise (``min_image_step_px`` > 0): outside the exploratory moves
+  (before ``exploration_end``) and a fit (a re-exploration's moves), an update whose measured
+  change ds has an RMS over the points seen under ``min_image_step_px`` is skipped and the
+  previous sample kept. Near the goal the arm jitters with the pixel noise; such a secant is
+  mostly noise (at U[-3, 3] px a difference of two frames has an RMS of ~2.5 px per
+  coordinate, against the ~1.5 px that 0.05 rad moves along the weakest joint direction) and
+  bends J where it is weakest;
 * outliers (``innovation_gate`` = k > 0): outside a fit, the innovation of point p, the pixel
   length e_p of its two rows of ds - J dq, is compared with the median over the points seen,
   and the rows of every point with e_p > max(k median, ``innovation_floor_px``) are skipped in
@@ -119,6 +126,10 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             ``ExplorationSchedule.num_moves``); 0 = ``reexploring`` is ignored.
         innovation_gate: k >= 0 of the outlier gate (module docstring); 0 = no gate.
         innovation_floor_px: innovations up to this (pixels, >= 0) always pass the gate.
+        min_image_step_px: skip updates whose RMS image change is under this (pixels, >= 0;
+            module docstring); 0 = no such test.
+        exploration_end: the time (s) the initial exploratory moves end; the image-step test
+            applies from then on.
     """
 
     def __init__(
@@ -138,6 +149,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         refit_steps: int = 0,
         innovation_gate: float = 0.0,
         innovation_floor_px: float = DEFAULT_INNOVATION_FLOOR_PX,
+        min_image_step_px: float = 0.0,
+        exploration_end: float = 0.0,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -179,6 +192,12 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             raise DrakeIbvsError(
                 f"innovation_floor_px must be >= 0 (pixels), got {innovation_floor_px}."
             )
+        if not (np.isfinite(min_image_step_px) and min_image_step_px >= 0.0):
+            raise DrakeIbvsError(
+                f"min_image_step_px must be >= 0 (pixels, 0 = no test), got {min_image_step_px}."
+            )
+        if not np.isfinite(exploration_end):
+            raise DrakeIbvsError(f"exploration_end must be finite (s), got {exploration_end}.")
         if q_delay_periods not in (0, 1):
             raise DrakeIbvsError(
                 f"q_delay_periods must be 0 (features sampled with q) or 1 (features one "
@@ -199,6 +218,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         self._refit_steps = int(refit_steps)
         self._innovation_gate = float(innovation_gate)
         self._innovation_floor_px = float(innovation_floor_px)
+        self._min_image_step = float(min_image_step_px)
+        self._exploration_end = float(exploration_end)
         self._initial_P = (initial_covariance * np.eye(self._num_joints)).ravel()  # P_0 = p I
         shape = (self._num_features, self._num_joints)
 
@@ -270,6 +291,15 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         memory = context.get_discrete_state(self._memory_index).get_value()
         return int(memory[self._memory.rejected])
 
+    def _within_noise(self, context: Context, ds: np.ndarray) -> bool:
+        """Whether ds (4M,) is a secant within the pixel noise that the image-step test skips
+        (module docstring): after the initial exploration, its RMS under the bound. (The
+        caller leaves a fit, and so a re-exploration's, out of the test.)"""
+        if context.get_time() < self._exploration_end - 1e-9:
+            return False
+        seen = ds[np.isfinite(ds)]
+        return bool(seen.size) and math.sqrt(seen @ seen / seen.size) < self._min_image_step
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         layout = self._memory
         memory = context.get_discrete_state(self._memory_index).get_value().copy()
@@ -312,11 +342,13 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
             dq = q - q_prev
             step = math.sqrt(dq @ dq)
             take_sample = math.isfinite(step) and step >= self._min_joint_step
+            fitted = memory[layout.fitted]
+            fitting = fitted < memory[layout.fit_steps]
+            if take_sample and self._min_image_step > 0.0 and not fitting:
+                take_sample = not self._within_noise(context, s - s_prev)
             if take_sample:
                 ds = s - s_prev
                 J = self.jacobian(context)
-                fitted = memory[layout.fitted]
-                fitting = fitted < memory[layout.fit_steps]
                 if self._innovation_gate > 0.0 and not fitting:
                     ds, rejected = gate_innovations(
                         J, ds, dq, self._innovation_gate, self._innovation_floor_px
