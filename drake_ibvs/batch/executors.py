@@ -226,7 +226,10 @@ def run_on_dask(work: Work, on_row: OnRow, scheduler: str, jobs: int) -> None:
                         processes=True,
                         host="127.0.0.1",
                         dashboard_address=None,
-                        silence_logs=logging.ERROR,
+                        # A run's own failure comes back in its row; what the workers log
+                        # at ERROR (a missed heartbeat while Ctrl-C stops the scheduler on a
+                        # loaded machine, with its traceback) is no news to the user.
+                        silence_logs=logging.CRITICAL,
                     )
                 )
             client = stack.enter_context(distributed.Client(cluster))
