@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
@@ -165,7 +167,9 @@ def _unbiased(
     )  # fmt: skip
 
 
-def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
+def estimate_bundle(
+    recon: Reconstruction, seed_planes: Sequence[np.ndarray] = ()
+) -> MotionEstimate:
     """Bundle adjustment over displacement conjugates H = A^-1 D A, jointly with the points.
 
     All residuals are in pixels, every pose (extra poses included) shares the one upgrade
@@ -181,16 +185,20 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     middle of the points seen and the focal lengths are of the order of their extent
     (:data:`FRAME_PRIOR`); with extra poses the fit uses the pixels alone. A pure rotation
     without extra poses does not fix A's plane at infinity; the linear estimate is then
-    returned for the screw fall-back.
+    returned for the screw fall-back. `seed_planes` `(4,)` (working frame) are further
+    starting planes at infinity, adjusted with the searched ones, e.g. another plan's of the
+    same views.
     """
     G = recon.frame
     poses = recon.poses @ G  # canonical frame of F: X_c = G^T X
     canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
-    planes = [G.T @ plane for plane in _candidate_planes(recon)]
-    if not planes:
+    searched = _candidate_planes(recon)
+    if not searched and not seed_planes:
         return estimate_linear(recon)
+    planes = [G.T @ plane for plane in [*seed_planes, *searched]]
     case = "two_poses" if len(poses) == 2 else "extra_poses"
     keep, iterations = POLISH[case]
+    keep += len(seed_planes)  # a seed never takes a searched start's place in the polish
     scene_points = recon.scene_points @ G
     prior_weight = INTRINSICS_PRIOR[case] * recon.epipolar_rms_px
     frame_weights = FRAME_PRIOR[case]
@@ -240,4 +248,5 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         plane_at_infinity=G @ model.plane_at_infinity,
         warnings=warnings,
         uncertainty=covariance.plan_uncertainty,
+        fit_rms_px=float(model.rms_px),
     )

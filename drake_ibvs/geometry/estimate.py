@@ -32,6 +32,8 @@ class MotionEstimate:
         uncertainty: for estimators that know their covariance, a function of the views'
             `(K,)` fractions and the knot index that returns their
             :class:`~drake_ibvs.geometry.uncertainty.PlanUncertainty`; else None.
+        fit_rms_px: RMS pixel residual of the fit over every pose, for estimators that fit
+            pixels (the bundle adjustment); else NaN.
     """
 
     H: np.ndarray
@@ -41,6 +43,7 @@ class MotionEstimate:
     plane_at_infinity: np.ndarray | None = None
     warnings: tuple[str, ...] = ()
     uncertainty: Callable[[np.ndarray, int], PlanUncertainty] | None = None
+    fit_rms_px: float = float("nan")
 
 
 Estimator = Callable[[Reconstruction], MotionEstimate]
