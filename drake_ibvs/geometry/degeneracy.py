@@ -149,6 +149,44 @@ def check_gripper_planarity(recon: Reconstruction) -> list[str]:
     return []
 
 
+def pose_coplanarity_ratios(recon: Reconstruction) -> np.ndarray:
+    """`(J,)` each pose's :attr:`Coplanarity.ratio`: its gripper points' distance from their
+    best plane (degrees-of-freedom corrected) over the image noise."""
+    P, P2 = recon.cameras
+    dof = max(recon.poses.shape[1] - 3, 1)
+    residuals = np.array([_plane_residuals(P, P2, X) for X in recon.poses])  # (J, M)
+    return np.sqrt(np.sum(residuals**2, axis=1) / dof) / noise_level_px(recon)
+
+
+def check_planar_in_one_pose(recon: Reconstruction) -> list[str]:
+    """A warning for two poses of a gripper that is (nearly) planar in one and solid in the
+    other, which a rigid gripper cannot be.
+
+    Coplanarity is invariant under the gripper's rigid motion as well as projectively, so a
+    gripper flat at one pose is flat at all; a solid-looking other pose is then the camera
+    model's error, not the gripper's shape, and the two poses do not fix the motion. The
+    pooled test (:func:`check_gripper_planarity`) misses it, as the solid pose carries the
+    RMS. This happens with a lens the model fits worse in one part of the image: on the
+    stereo chessboard with the division model removed, one pose of the board measures 3.8
+    times the noise and the others 0.3-2.1 (benchmarks/README.md, "distortion.py").
+    """
+    if recon.poses.shape[0] != 2 or gripper_coplanarity(recon).ratio < NEAR_PLANAR_RATIO:
+        return []  # (a pooled ratio that low has its own warning or error)
+    ratios = pose_coplanarity_ratios(recon)
+    flat, solid = int(np.argmin(ratios)), int(np.argmax(ratios))
+    if not (ratios[flat] < NEAR_PLANAR_RATIO <= ratios[solid]):
+        return []
+    names = ("initial", "goal")
+    return [
+        f"the gripper points are {'' if ratios[flat] < PLANAR_RATIO else 'nearly '}coplanar at "
+        f"the {names[flat]} pose ({ratios[flat]:.1f} times the image noise from their best "
+        f"plane) but not at the {names[solid]} pose ({ratios[solid]:.1f} times): a rigid "
+        "gripper is planar at every pose or at none, so the camera model misfits one view, "
+        "and two poses of a planar gripper do not fix the motion: the plan may be far off; "
+        "give extra_poses or gripper points well off that plane"
+    ]
+
+
 #: The goal is "the initial pose" when the gripper's pixels move by less than this multiple of
 #: the noise of a pixel difference (RMS over every point of both images).
 NO_MOTION_RATIO = 3.0

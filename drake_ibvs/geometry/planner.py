@@ -4,13 +4,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import cv2
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_estimator import estimate_bundle
-from drake_ibvs.geometry.degeneracy import check_half_turn, input_degeneracy_warnings
+from drake_ibvs.geometry.degeneracy import (
+    check_half_turn,
+    check_planar_in_one_pose,
+    input_degeneracy_warnings,
+)
 from drake_ibvs.geometry.distortion import (
     distort_division,
     estimate_division_distortion,
@@ -18,6 +23,7 @@ from drake_ibvs.geometry.distortion import (
 )
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
 from drake_ibvs.geometry.image_shift import image_shift
+from drake_ibvs.geometry.lens_comparison import compare_lens_plans, transfer_plane
 from drake_ibvs.geometry.paper_estimators import estimate_full, estimate_reprojection
 from drake_ibvs.geometry.reconstruction import Reconstruction, reconstruct
 from drake_ibvs.geometry.screw import ScrewAnalysis, analyse_screw
@@ -98,6 +104,7 @@ class PlanResult:
     distortion: float = float("nan")
     _screw: ScrewAnalysis | None = field(default=None, repr=False, compare=False)
     _estimate: MotionEstimate | None = field(default=None, repr=False, compare=False)
+    _reconstruction: Reconstruction | None = field(default=None, repr=False, compare=False)
 
     def synthesize(self, fractions: np.ndarray) -> np.ndarray:
         """Views `(K, 2, M, 2)` at any `fractions` in [0, 1] of the way (0: initial)."""
@@ -163,6 +170,14 @@ def plan_trajectory(
         return _plan_undistorted(
             initial, goal, calibration, extra_poses, views, knot_index, method, image_size
         )
+    return _plan_pinhole(initial, goal, calibration, extra_poses, views, knot_index, method)
+
+
+def _plan_pinhole(
+    initial, goal, calibration, extra_poses, views, knot_index, method, seed_plan=None
+) -> PlanResult:
+    """:func:`plan_trajectory` of pinhole pixels; `seed_plan`, a plan of the same gripper
+    points in another frame, adds its plane at infinity to the bundle's starts."""
     initial = as_stereo_points(initial, "initial")
     num_points = initial.shape[1]
     goal = as_stereo_points(goal, "goal", num_points)
@@ -181,7 +196,7 @@ def plan_trajectory(
 
     images = np.stack([initial, goal, *extra])
     try:
-        result = _plan(images, calibration, method, knot_index)
+        result = _plan(images, calibration, method, knot_index, seed_plan)
         synthesized = result.synthesize(np.arange(views + 1) / views)
     except (cv2.error, np.linalg.LinAlgError, FloatingPointError, ZeroDivisionError) as error:
         raise DrakeIbvsError(
@@ -229,15 +244,23 @@ def _plan_undistorted(
     def ideal(points):
         return None if points is None else undistort_division(points, k, (width, height))
 
-    result = plan_trajectory(
+    try:
+        lens_free = _plan_pinhole(initial, goal, calibration, extra, views, knot_index, method)
+    except DrakeIbvsError:
+        lens_free = None
+    result = _plan_pinhole(
         ideal(initial), ideal(goal), ideal(calibration), [ideal(p) for p in extra],
-        views, knot_index, method,
+        views, knot_index, method, lens_free,
     )  # fmt: skip
     seen = distort_division(result.views, k, (width, height))
     object.__setattr__(result, "views", seen)
     object.__setattr__(result, "knot_points", seen[:, :, knot_index])
     object.__setattr__(result, "distortion", k)
-    return result
+    keep_lens, warnings = compare_lens_plans(result, lens_free, k)
+    warnings = check_planar_in_one_pose(result._reconstruction) + warnings
+    chosen = result if keep_lens else lens_free
+    object.__setattr__(chosen, "warnings", chosen.warnings + tuple(warnings))
+    return chosen
 
 
 def _attach_uncertainty(result: PlanResult, estimate: MotionEstimate, fractions) -> None:
@@ -268,17 +291,23 @@ def _spread_subset(images: np.ndarray, first: int, count: int) -> np.ndarray:
     return np.sort(chosen)
 
 
-def _estimate_from_subset(recon: Reconstruction, method: str, knot_index: int) -> MotionEstimate:
+def _estimate_from_subset(
+    recon: Reconstruction, method: str, knot_index: int, seed_planes: list[np.ndarray]
+) -> MotionEstimate:
     """The estimator's motion from at most :data:`MAX_MOTION_POINTS` gripper points.
 
     The other points keep their triangulation (the same frame and cameras), so the views
-    of all of them can be synthesised.
+    of all of them can be synthesised. `seed_planes` (working frame) are further starts of
+    the bundle's search (other estimators have none).
     """
+    estimator = ESTIMATORS[method]
+    if seed_planes and estimator is estimate_bundle:
+        estimator = partial(estimate_bundle, seed_planes=seed_planes)
     num_points = recon.poses.shape[1]
     if num_points <= MAX_MOTION_POINTS:
-        return ESTIMATORS[method](recon)
+        return estimator(recon)
     subset = _spread_subset(recon.images, knot_index, MAX_MOTION_POINTS)
-    estimate = ESTIMATORS[method](
+    estimate = estimator(
         replace(recon, poses=recon.poses[:, subset], images=recon.images[:, :, subset])
     )
     points, goal_points = recon.poses[0].copy(), recon.poses[1].copy()
@@ -292,8 +321,23 @@ def _estimate_from_subset(recon: Reconstruction, method: str, knot_index: int) -
     return replace(estimate, points=points, goal_points=goal_points, uncertainty=uncertainty)
 
 
+def _seed_planes(recon: Reconstruction, seed_plan: PlanResult | None) -> list[np.ndarray]:
+    """`seed_plan`'s plane at infinity in the frame of `recon` (same gripper points)."""
+    if seed_plan is None or seed_plan._reconstruction is None:
+        return []
+    plane = seed_plan._estimate.plane_at_infinity
+    if plane is None:
+        return []
+    mapped = transfer_plane(seed_plan._reconstruction.poses, recon.poses, plane)
+    return [] if mapped is None else [mapped]
+
+
 def _plan(
-    images: np.ndarray, calibration: np.ndarray | None, method: str, knot_index: int
+    images: np.ndarray,
+    calibration: np.ndarray | None,
+    method: str,
+    knot_index: int,
+    seed_plan: PlanResult | None = None,
 ) -> PlanResult:
     """The plan of `(J, 2, M, 2)` validated pixels, without its views."""
     shift = image_shift(images, calibration)
@@ -307,7 +351,7 @@ def _plan(
     check_not_coplanar(images[0], "initial", epipolar_rms_px)
     check_not_coplanar(images[1], "goal", epipolar_rms_px)
     warnings = input_degeneracy_warnings(recon)
-    estimate = _estimate_from_subset(recon, method, knot_index)
+    estimate = _estimate_from_subset(recon, method, knot_index, _seed_planes(recon, seed_plan))
     screw = analyse_screw(estimate.H, estimate.plane_at_infinity)
     warnings += estimate.warnings
     if screw.kind == "pure_rotation" and screw.plane_at_infinity is None:
@@ -319,7 +363,12 @@ def _plan(
     kind = "pure_rotation" if screw.plane_at_infinity is None else screw.kind
     F, H = recon.F, recon.frame.T @ estimate.H @ recon.frame
     if shift is not None:  # (the uncertainty is in the shifted frame's units: left out)
-        estimate = replace(estimate, cameras=shift.cameras(*estimate.cameras), uncertainty=None)
+        estimate = replace(
+            estimate,
+            cameras=shift.cameras(*estimate.cameras),
+            uncertainty=None,
+            fit_rms_px=estimate.fit_rms_px * shift.unit,
+        )
         F, H = shift.fundamental(F), shift.motion(H, F)
     return PlanResult(
         views=np.empty(0),
@@ -336,4 +385,5 @@ def _plan(
         warnings=tuple(warnings),
         _screw=screw,
         _estimate=estimate,
+        _reconstruction=recon,
     )
