@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.degeneracy import NOISE_FLOOR_PX
 from drake_ibvs.geometry.motion import estimate_motion_linear
 
 
@@ -47,11 +48,12 @@ DISAGREEMENT_Z = 2.576
 
 def fit_ratio(plan) -> float:
     """A plan's fit residual in units of its image noise: the bundle's RMS over every pose
-    (else eq. 13's RMS) over F's epipolar RMS; about 1 where the camera model holds."""
+    (else eq. 13's RMS) over F's epipolar RMS (floored at :data:`~drake_ibvs.geometry.
+    degeneracy.NOISE_FLOOR_PX`: exact images); about 1 where the camera model holds."""
     rms = plan._estimate.fit_rms_px
     if not np.isfinite(rms):
         rms = plan.reprojection_rms_px
-    return float(rms / max(plan.epipolar_rms_px, 1e-12))
+    return float(rms / max(plan.epipolar_rms_px, NOISE_FLOOR_PX))
 
 
 def compare_lens_plans(lens, lens_free, distortion: float) -> tuple[bool, list[str]]:
@@ -63,9 +65,9 @@ def compare_lens_plans(lens, lens_free, distortion: float) -> tuple[bool, list[s
     plan's, in units of each one's image noise (:func:`fit_ratio`): then its search missed,
     and the pinhole plan, whose camera model is only the lens-free approximation, is the
     better supported. Where both are kept apart by more than :data:`DISAGREEMENT_Z` standard
-    deviations and the other plan's fit is no worse than poor, the plan depends on the lens
-    model, and a warning says so. A pinhole plan with a poor fit and a lens plan with a good
-    one disagree as expected: the lens explains the pixels, and no warning is given.
+    deviations (noisy images), the plan depends on the lens model, and a warning says so;
+    but a pinhole plan with a poor fit and a lens plan with a good one disagree as expected:
+    the lens explains the pixels, and no warning is given.
     """
     if lens_free is None:
         return True, []
@@ -83,7 +85,8 @@ def compare_lens_plans(lens, lens_free, distortion: float) -> tuple[bool, list[s
         return True, []
     spread = np.rad2deg(np.hypot(lens.rotation_angle_sd, lens_free.rotation_angle_sd))
     gap = abs(angles[0] - angles[1])
-    if np.isfinite(spread) and gap > DISAGREEMENT_Z * spread:
+    noisy = min(lens.epipolar_rms_px, lens_free.epipolar_rms_px) > NOISE_FLOOR_PX
+    if noisy and np.isfinite(spread) and gap > DISAGREEMENT_Z * spread:
         return True, [
             f"the plan depends on the lens model: with it (division k = {distortion:.3f}) the "
             f"gripper turns by {angles[0]:.1f} deg, without it by {angles[1]:.1f} deg, "

@@ -84,7 +84,8 @@ class PlanResult:
             position in either image, over the points the motion was fitted to; NaN if the
             method has none (with ``image_size``: in the undistorted image).
         distortion: the division model's k (in units of the image's half diagonal) the
-            pixels were undistorted with before planning (``image_size``), else NaN.
+            pixels were undistorted with before planning (``image_size``), else NaN (also
+            where the lens plan's fit was poor and the pinhole plan was kept, with a warning).
     """
 
     views: np.ndarray
@@ -162,7 +163,9 @@ def plan_trajectory(
         image_size: (width, height) px of both images: estimate one radial distortion
             (the division model, centred in the image) from all the correspondences, plan on
             the undistorted pixels and map the views back (:mod:`~drake_ibvs.geometry.
-            distortion`). None: the pixels are taken as a pinhole camera's.
+            distortion`); the raw pixels are planned too, to start the lens plan's search and
+            to compare with it (:mod:`~drake_ibvs.geometry.lens_comparison`), which about
+            doubles the time. None: the pixels are taken as a pinhole camera's.
 
     Returns a :class:`PlanResult`. Raises DrakeIbvsError on bad or degenerate input.
     """
@@ -222,7 +225,11 @@ def _plan_pinhole(
 def _plan_undistorted(
     initial, goal, calibration, extra_poses, views, knot_index, method, image_size
 ) -> PlanResult:
-    """:func:`plan_trajectory` with the division model's distortion removed first."""
+    """:func:`plan_trajectory` with the division model's distortion removed first.
+
+    The raw pixels are planned first (a refusal there only leaves the lens plan without a
+    seed and a comparison); the lens plan's refusal is the answer.
+    """
     try:
         width, height = (int(v) for v in image_size)
         valid = (width, height) == tuple(image_size) and width > 0 and height > 0
