@@ -10,8 +10,9 @@ results/distortion.json.
 With ``--plans``, also the planner (default method) on every chessboard pair of
 ``real_data.py`` (72 pairs, 0 and 6 extra poses), once on the raw pixels and once with
 ``image_size`` (the division model fitted to all of that plan's correspondences: gripper
-points, extra poses and calibration corners, removed before planning): outcomes and angle
-errors.
+points, extra poses and calibration corners, removed before planning; the planner then
+plans the raw pixels as well and compares): outcomes, angle errors and the median time per
+plan.
 
     python benchmarks/distortion.py [--poses 2 4 8] [--plans]
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import cv2
@@ -36,6 +38,24 @@ from drake_ibvs.geometry.epipolar import estimate_fundamental, symmetric_epipola
 ROOT = Path(__file__).resolve().parents[1]
 CORNERS = ROOT / "tests" / "data" / "stereo_chessboard_corners.json"
 PATTERN = (9, 6)
+#: Warnings tallied by kind: the opening words of each of the planner's warnings.
+WARNING_KINDS = {
+    "the plan depends on the lens model": "lens changes the plan",
+    "with the lens model": "lens fit poor, pinhole plan kept",
+    "the gripper points are coplanar at the": "planar in one pose only",
+    "the gripper points are nearly coplanar at the": "planar in one pose only",
+    "the gripper points are nearly coplanar": "nearly planar",
+    "the gripper points are coplanar": "planar, few extra poses",
+    "the bundle adjustment's RMS": "poor fit",
+    "the gripper turns by": "near a half turn",
+    "the plan is uncertain": "uncertain views",
+}
+
+
+def warning_kind(warning: str) -> str:
+    """The :data:`WARNING_KINDS` label of a warning (the longest matching opening)."""
+    openings = [opening for opening in WARNING_KINDS if warning.startswith(opening)]
+    return WARNING_KINDS[max(openings, key=len)] if openings else warning[:40]
 
 
 def epipolar(left: np.ndarray, right: np.ndarray) -> dict[str, float]:
@@ -49,8 +69,10 @@ def epipolar(left: np.ndarray, right: np.ndarray) -> dict[str, float]:
 
 
 def chessboard_plans() -> dict[str, dict]:
-    """Per (extra poses, pixels): refused, warned, silent, silent > 3 deg and the angle error
-    (median / p90 / max, deg) of the default plan of every chessboard pair."""
+    """Per (extra poses, pixels): refused, warned, silent, silent > 3 deg, the angle error
+    (median / p90 / max, deg) of the default plan of every chessboard pair, the median
+    time per plan (ms), the plans carrying each kind of warning (:func:`warning_kind`) and
+    every pair's outcome (its angle error in deg, or "refused", and its warnings' kinds)."""
     from drake_ibvs.geometry import plan_trajectory
     from drake_ibvs.testing import real_data
 
@@ -69,19 +91,27 @@ def chessboard_plans() -> dict[str, dict]:
     table = {}
     for count in (0, 6):
         for pixels in ("raw", "division"):
-            errors, refused, warned = [], 0, 0
+            errors, refused, warned, times, kinds, outcomes = [], 0, 0, [], {}, {}
             for i, j in pairs:
                 extra = chessboard_extra_poses(count, i, j, len(corners))
                 arguments = real_data.chessboard_plan_arguments(corners, i, j, extra, indices)
                 lens = {"image_size": size} if pixels == "division" else {}
+                start = time.perf_counter()
                 try:
                     plan = plan_trajectory(**arguments, **lens)
                 except Exception:  # noqa: BLE001 - a refusal is an outcome
                     refused += 1
+                    outcomes[f"{i}-{j}"] = "refused"
                     continue
+                finally:
+                    times.append(1e3 * (time.perf_counter() - start))
                 error = abs(np.degrees(plan.rotation_angle) - rig.rotation_deg(i, j))
                 warned += bool(plan.warnings)
                 errors.append((error, bool(plan.warnings)))
+                labels = sorted({warning_kind(w) for w in plan.warnings})
+                for label in labels:
+                    kinds[label] = kinds.get(label, 0) + 1
+                outcomes[f"{i}-{j}"] = [round(float(error), 3), labels]
             e = np.array([x[0] for x in errors])
             silent = np.array([not x[1] for x in errors])
             table[f"{count} extra, {pixels}"] = {
@@ -95,6 +125,9 @@ def chessboard_plans() -> dict[str, dict]:
                     float(np.percentile(e, 90)),
                     float(e.max()),
                 ],
+                "ms_per_plan_median": float(np.median(times)),
+                "warnings_by_kind": dict(sorted(kinds.items())),
+                "outcomes": outcomes,
             }
     return table
 
@@ -142,8 +175,10 @@ def main() -> int:
         print(
             f"{name:16s} refused {row['refused']:2d} warned {row['warned']:2d} silent "
             f"{row['silent']:2d} (> 3 deg: {row['silent_over_3_deg']:2d}); angle error "
-            f"{median:.2f} / {p90:.2f} / {worst:.1f} deg"
+            f"{median:.2f} / {p90:.2f} / {worst:.1f} deg; "
+            f"{row['ms_per_plan_median']:.0f} ms per plan"
         )
+        print(f"{'':16s} warnings: {row['warnings_by_kind']}")
     return 0
 
 
