@@ -121,3 +121,17 @@ def test_a_gripper_flat_in_one_pose_and_solid_in_the_other_gets_a_warning(
     assert not any("coplanar" in w for w in plan_trajectory(**arguments).warnings)
     status, _, err = _cli(tmp_path, capsys, _document(arguments, size))
     assert status == 0 and f"warning: {message}" in err
+
+
+def test_a_pinhole_plan_that_misfits_the_pixels_does_not_warn_a_good_lens_plan() -> None:
+    """Six poses of pair 5-12: the pinhole plan is 7 deg off, many standard deviations from
+    the lens plan, but its fit is poor (the lens bends the board) and the lens fit is not,
+    so the disagreement is the pinhole's bias, not the lens plan's doubt."""
+    arguments, size, truth = _pair(5, 12, 6)
+    plan = plan_trajectory(**arguments, image_size=size)
+    pinhole = plan_trajectory(**arguments)
+    gap = abs(np.rad2deg(plan.rotation_angle - pinhole.rotation_angle))
+    assert gap > 2.576 * np.rad2deg(np.hypot(plan.rotation_angle_sd, pinhole.rotation_angle_sd))
+    assert any(w.startswith("the bundle adjustment's RMS") for w in pinhole.warnings)
+    assert not plan.warnings
+    assert abs(np.rad2deg(plan.rotation_angle) - truth) < 1.5
