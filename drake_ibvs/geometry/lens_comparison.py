@@ -1,7 +1,7 @@
 """Plans with and without the lens model of the same pixels: a common start, and a comparison.
 
 With the image size, the planner removes a radial lens (:mod:`~drake_ibvs.geometry.
-distortion`) before planning, and plans the pinhole pixels as well. The two reconstructions
+distortion`) before planning, and plans the raw pixels as well. The two reconstructions
 are of the same gripper points, so a 3-D projective map takes the one to the other, and the
 lens-free plan's plane at infinity to a start for the lens plan's search
 (:func:`transfer_plane`): a planar gripper leaves that search without scores (an affine
@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.bundle_estimator import POOR_FIT_RATIO
 from drake_ibvs.geometry.degeneracy import NOISE_FLOOR_PX
 from drake_ibvs.geometry.motion import estimate_motion_linear
 
@@ -37,10 +38,6 @@ def transfer_plane(
     return mapped / norm if np.isfinite(norm) and norm > 0 else None
 
 
-#: A fit is poor when its RMS pixel residual exceeds this multiple of F's epipolar RMS (the
-#: bundle adjustment's own test, :data:`~drake_ibvs.geometry.bundle_estimator.POOR_FIT_RATIO`):
-#: for a model that describes the images, both measure the same image noise.
-POOR_FIT_RATIO = 3.0
 #: The plans with and without the lens model disagree when their rotation angles differ by
 #: more than this many standard deviations of the difference (two-sided 99 %).
 DISAGREEMENT_Z = 2.576
@@ -61,10 +58,11 @@ def compare_lens_plans(lens, lens_free, distortion: float) -> tuple[bool, list[s
 
     `lens`, `lens_free`: :class:`~drake_ibvs.geometry.planner.PlanResult` of the pixels with
     the division model `distortion` removed and of the raw pixels (None where that was
-    refused). The lens plan is kept unless its fit is poor and worse than the pinhole
-    plan's, in units of each one's image noise (:func:`fit_ratio`): then its search missed,
-    and the pinhole plan, whose camera model is only the lens-free approximation, is the
-    better supported. Where both are kept apart by more than :data:`DISAGREEMENT_Z` standard
+    refused). The lens plan is kept unless its fit is poor (above the bundle's
+    :data:`~drake_ibvs.geometry.bundle_estimator.POOR_FIT_RATIO` times the noise) and worse
+    than the pinhole plan's, in units of each one's noise (:func:`fit_ratio`): then its search
+    missed, and the pinhole plan, whose camera model is only the lens-free approximation, is
+    the better supported. Where both are kept apart by more than :data:`DISAGREEMENT_Z` standard
     deviations (noisy images), the plan depends on the lens model, and a warning says so;
     but a pinhole plan with a poor fit and a lens plan with a good one disagree as expected:
     the lens explains the pixels, and no warning is given.
