@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
@@ -179,15 +181,21 @@ def _unbiased(
 
 
 def _adjust(
-    recon: Reconstruction, planes: list[np.ndarray], scene_points: np.ndarray, prior_scale: float
+    recon: Reconstruction,
+    planes: list[np.ndarray],
+    scene_points: np.ndarray,
+    prior_scale: float,
+    seeds: int = 0,
 ) -> tuple[list[EuclideanModel], EuclideanModel | None, ImageFramePrior | None]:
-    """The adjusted fits from `planes` (canonical frame), the most plausible of them (None if
-    none) and the frame prior used; the priors' weights times `prior_scale`."""
+    """The adjusted fits from `planes` (canonical frame; the first `seeds` of them given, not
+    searched), the most plausible of them (None if none) and the frame prior used; the
+    priors' weights times `prior_scale`."""
     G = recon.frame
     poses = recon.poses @ G
     canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
     case = "two_poses" if len(poses) == 2 else "extra_poses"
     keep, iterations = POLISH[case]
+    keep += seeds  # a seed never takes a searched start's place in the polish
     weights = FRAME_PRIOR[case]
     frame_prior = (
         None
@@ -218,7 +226,9 @@ def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
     return model.rms_px > PRIOR_CONFLICT_RATIO * free.rms_px + POOR_FIT_FLOOR_PX
 
 
-def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
+def estimate_bundle(
+    recon: Reconstruction, seed_planes: Sequence[np.ndarray] = ()
+) -> MotionEstimate:
     """Bundle adjustment over displacement conjugates H = A^-1 D A, jointly with the points.
 
     All residuals are in pixels, every pose (extra poses included) shares the one upgrade
@@ -237,17 +247,20 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
     :func:`prior_conflict`: a real camera's skew, aspect or principal point), the fit is
     redone with weaker priors (:data:`CONFLICT_PRIOR_SCALE`). A pure rotation
     without extra poses does not fix A's plane at infinity; the linear estimate is then
-    returned for the screw fall-back.
+    returned for the screw fall-back. `seed_planes` `(4,)` (working frame) are further
+    starting planes at infinity, adjusted with the searched ones, e.g. another plan's of the
+    same views.
     """
     G = recon.frame
     poses = recon.poses @ G  # canonical frame of F: X_c = G^T X
     canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
-    planes = [G.T @ plane for plane in _candidate_planes(recon)]
-    if not planes:
+    searched = _candidate_planes(recon)
+    if not searched and not seed_planes:
         return estimate_linear(recon)
+    planes = [G.T @ plane for plane in [*seed_planes, *searched]]
     case = "two_poses" if len(poses) == 2 else "extra_poses"
     scene_points = recon.scene_points @ G
-    finals, model, frame_prior = _adjust(recon, planes, scene_points, 1.0)
+    finals, model, frame_prior = _adjust(recon, planes, scene_points, 1.0, len(seed_planes))
     if model is None:
         raise DrakeIbvsError(
             "no plane at infinity consistent with the gripper points was found: the "
@@ -260,7 +273,7 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         free = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
         if prior_conflict(model, free[0]):
             weak_finals, weak_model, weak_frame = _adjust(
-                recon, planes, scene_points, CONFLICT_PRIOR_SCALE
+                recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes)
             )
             if weak_model is not None:
                 finals, model, frame_prior = weak_finals, weak_model, weak_frame
@@ -293,4 +306,5 @@ def estimate_bundle(recon: Reconstruction) -> MotionEstimate:
         plane_at_infinity=G @ model.plane_at_infinity,
         warnings=warnings,
         uncertainty=covariance.plan_uncertainty,
+        fit_rms_px=float(model.rms_px),
     )
