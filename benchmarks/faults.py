@@ -9,8 +9,11 @@ scenario (benchmarks/README.md, "faults.py").
 Each fault starts 40 % of the way along the plan (``start_fraction: 0.4``) and hits both
 cameras. The ``occlusion`` row injects nothing: it runs ``paper-occlusion`` alone, whose
 rendered features lose an LED behind the gripper for 3 s mid-plan. Per cell (fault x severity
-x controller): the share of runs that converged in view, the median final joint error and the
-median knot-LED path deviation over those runs, and how the runs ended (``status``). JSON in
+x controller): the share of runs that converged in view (with its 90 % Clopper-Pearson
+interval), the median final joint error and the median knot-LED path deviation over those
+runs, and how the runs ended (``status``). ``--seeds`` runs every task once per noise seed
+(and the faults' own random draws), so that a cell's share does not rest on one noise draw
+per task. JSON in
 benchmarks/results/faults.json.
 """
 
@@ -32,6 +35,7 @@ from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "faults.json"
@@ -74,16 +78,21 @@ def _faults(key: tuple[str, str]) -> list[dict[str, Any]]:
     return [{"start_fraction": 0.4, "cameras": "both", **fault}]
 
 
-def run_cell(args: tuple[str, str, tuple[str, str], float | None]) -> dict[str, Any]:
-    """One run: (task, controller, fault key, duration or None) -> its row."""
+def run_cell(
+    args: tuple[str, str, tuple[str, str], float | None, int | None],
+) -> dict[str, Any]:
+    """One run: (task, controller, fault key, duration or None, noise seed or None: the
+    task's own) -> its row."""
     from drake_ibvs.diagram.simulate import simulate
     from drake_ibvs.diagram.tasks import load_task
 
-    task, controller, key, duration = args
+    task, controller, key, duration, seed = args
     reference, jacobian = controller.split("+")
     overrides = {"planner": {"reference": reference}, "jacobian": jacobian, "faults": _faults(key)}
+    if seed is not None:
+        overrides["features"] = {"seed": seed}
     row: dict[str, Any] = {"task": task, "controller": controller, "fault": key[0],
-                           "severity": key[1]}  # fmt: skip
+                           "severity": key[1], "seed": seed}  # fmt: skip
     try:
         summary = simulate(load_task(task), overrides=overrides, duration=duration)
     except Exception as error:  # noqa: BLE001 - a failed run is a result
@@ -107,6 +116,7 @@ def tally(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     out = []
     for (fault, severity, controller), runs in cells.items():
         good = [r for r in runs if r.get("converged_in_view")]
+        interval = stats.binomtest(len(good), len(runs)).proportion_ci(0.9)
         out.append(
             {
                 "fault": fault,
@@ -115,6 +125,7 @@ def tally(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "runs": len(runs),
                 "converged_in_view": len(good),
                 "success_rate": len(good) / len(runs),
+                "success_interval_90": [interval.low, interval.high],
                 "median_joint_error_rad": _median([r["final_joint_error_rad"] for r in good]),
                 "median_path_deviation_mm": _median([r["max_path_deviation_mm"] for r in good]),
                 "statuses": dict(
@@ -140,10 +151,12 @@ def format_table(cells: list[dict[str, Any]]) -> str:
         )  # fmt: skip
         joint = c["median_joint_error_rad"]
         path = c["median_path_deviation_mm"]
+        low, high = c["success_interval_90"]
         statuses = ", ".join(f"{k} {v}" for k, v in c["statuses"].items())
         lines.append(
             f"| {c['fault']} | {c['severity']} | {c['controller']} | {c['converged_in_view']}/"
-            f"{c['runs']} ({100 * c['success_rate']:.0f} %){target} | "
+            f"{c['runs']} ({100 * c['success_rate']:.0f} %; 90 % CI "
+            f"{100 * low:.0f}-{100 * high:.0f}){target} | "
             f"{'-' if joint is None else f'{joint:.4f}'} | "
             f"{'-' if path is None else f'{path:.1f}'} | {statuses} |"
         )
@@ -160,6 +173,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--duration", type=float, default=None, help="simulated time limit (s; the tasks' own)"
     )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="noise seeds: every task once per seed (default: each task's own seed)",
+    )
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--output", type=Path, default=DEFAULT_OUTPUT)
     args = parser.parse_args(argv)
@@ -170,7 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.severities is not None:
         keys = [key for key in keys if key[1] in args.severities]
     jobs = [
-        (task, c, key, args.duration)
+        (task, c, key, args.duration, seed)
+        for seed in (args.seeds or [None])
         for key in keys
         for c in args.controllers
         for task in ([OCCLUSION_TASK] if key[0] == "occlusion" else tasks)
@@ -188,6 +209,7 @@ def main(argv: list[str] | None = None) -> int:
             "controllers": args.controllers,
             "faults": [list(k) for k in keys],
             "duration": args.duration,
+            "seeds": args.seeds,
         },
         "environment": {
             "python": platform.python_version(),
