@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.degeneracy import noise_level_px
+from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.reconstruction import Reconstruction
 
 #: A point is inconsistent when its residual exceeds this many noise standard deviations.
@@ -62,40 +64,20 @@ def rigid_residuals_px(
     return error.max(axis=(-3, -2))
 
 
-def _normalising_similarities(X: np.ndarray) -> np.ndarray:
-    """`(S, 4, 4)` similarities moving each of `(S, K, 4)` point sets' centroid to 0, mean
-    distance sqrt(3) (:func:`~drake_ibvs.geometry.motion.normalising_similarity`, batched)."""
-    Y = X[..., :3] / X[..., 3:]
-    centroid = Y.mean(axis=-2)
-    scale = np.sqrt(3.0) / np.mean(np.linalg.norm(Y - centroid[:, None], axis=-1), axis=-1)
-    T = np.zeros(X.shape[:1] + (4, 4))
-    T[:, [0, 1, 2], [0, 1, 2]] = scale[:, None]
-    T[:, :3, 3] = -scale[:, None] * centroid
-    T[:, 3, 3] = 1.0
-    return T
+def _motions(poses: np.ndarray, points: np.ndarray) -> np.ndarray | None:
+    """`(J - 1, 4, 4)` DLT motions (eq. 1) of the gripper `points` from pose 0 to every other
+    pose of `poses` `(J, M, 4)`, or None where they do not determine one."""
+    try:
+        return np.array([estimate_motion_linear(poses[0, points], X[points]) for X in poses[1:]])
+    except DrakeIbvsError:
+        return None
 
 
-def sample_motions(X: np.ndarray, X_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """`(S, 4, 4)` normalised DLT motions X_goal ~ H X of `(S, K, 4)` point sets, K >= 5, and
-    `(S,)` booleans: True where the sample determines H (eq. 1, batched
-    :func:`~drake_ibvs.geometry.motion.estimate_motion_linear`)."""
+def _residuals(recon: Reconstruction, motions: np.ndarray) -> np.ndarray:
+    """:func:`rigid_residuals_px` of `motions` `(..., J - 1, 4, 4)`, inf where not finite."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        T, T_goal = _normalising_similarities(X), _normalising_similarities(X_goal)
-    usable = np.all(np.isfinite(T), axis=(1, 2)) & np.all(np.isfinite(T_goal), axis=(1, 2))
-    T, T_goal = (
-        np.where(usable[:, None, None], T, np.eye(4)),
-        np.where(usable[:, None, None], T_goal, np.eye(4)),
-    )
-    A, B = X @ np.swapaxes(T, 1, 2), X_goal @ np.swapaxes(T_goal, 1, 2)  # (S, K, 4)
-    rows = np.zeros(A.shape[:2] + (3, 16))
-    for j in range(3):
-        rows[:, :, j, 4 * j : 4 * j + 4] = B[..., 3:] * A
-        rows[:, :, j, 12:16] = -B[..., j : j + 1] * A
-    design = rows.reshape(len(A), -1, 16)
-    _, singular, vt = np.linalg.svd(design)
-    usable &= singular[:, 14] >= 1e-9 * singular[:, 0]
-    H = np.linalg.inv(T_goal) @ vt[:, -1].reshape(-1, 4, 4) @ T
-    return H / np.linalg.norm(H, axis=(1, 2), keepdims=True), usable
+        residuals = rigid_residuals_px(recon.cameras, recon.images, motions)
+    return np.where(np.isfinite(residuals), residuals, np.inf)
 
 
 def inconsistent_points(recon: Reconstruction) -> tuple[np.ndarray, np.ndarray]:
@@ -105,35 +87,27 @@ def inconsistent_points(recon: Reconstruction) -> tuple[np.ndarray, np.ndarray]:
     consensus motions. All False when there are fewer than :data:`MIN_POINTS` points or more
     than :data:`MAX_OUTLIER_FRACTION` of them would be singled out.
     """
-    poses, images = recon.poses, recon.images
+    poses = recon.poses
     count = poses.shape[1]
     if count < MIN_POINTS:
         return np.zeros(count, dtype=bool), np.zeros(count)
     threshold = OUTLIER_SIGMAS * noise_level_px(recon)
     rng = np.random.default_rng(SEED)
     samples = np.argsort(rng.random((SAMPLES, count)), axis=1)[:, :SAMPLE_SIZE]
-    fits = [sample_motions(poses[0, samples], X[samples]) for X in poses[1:]]
-    motions, usable = zip(*fits, strict=True)
-    usable = np.all(usable, axis=0)
-    if not usable.any():
+    candidates = [H for H in (_motions(poses, sample) for sample in samples) if H is not None]
+    if not candidates:
         return np.zeros(count, dtype=bool), np.zeros(count)
-    candidates = np.stack(motions, axis=1)[usable]  # (S, J - 1, 4, 4)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        residuals = rigid_residuals_px(recon.cameras, images, np.array(candidates))
-    residuals = np.where(np.isfinite(residuals), residuals, np.inf)
+    residuals = _residuals(recon, np.array(candidates))  # (S, M)
     cost = np.minimum(residuals, threshold) ** 2
-    consistent = residuals[np.argmin(cost.sum(axis=1))] <= threshold
+    residuals = residuals[np.argmin(cost.sum(axis=1))]  # (M,) under the best sample
+    consistent = residuals <= threshold
     for _ in range(2):  # refit on the points the consensus explains
         if consistent.sum() < SAMPLE_SIZE:
             break
-        inliers = np.flatnonzero(consistent)
-        refit, usable = zip(*(sample_motions(poses[0, inliers][None], X[inliers][None])
-                              for X in poses[1:]), strict=True)  # fmt: skip
-        if not np.all(usable):
+        refit = _motions(poses, np.flatnonzero(consistent))
+        if refit is None:
             break
-        with np.errstate(divide="ignore", invalid="ignore"):
-            residuals = rigid_residuals_px(recon.cameras, images, np.concatenate(refit))
-        residuals = np.where(np.isfinite(residuals), residuals, np.inf)
+        residuals = _residuals(recon, refit)
         consistent = residuals <= threshold
     outliers = ~consistent
     if outliers.sum() > MAX_OUTLIER_FRACTION * count:
