@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -180,16 +181,26 @@ def _unbiased(
     )  # fmt: skip
 
 
+@dataclass(frozen=True)
+class _Adjusted:
+    """The fits of one adjustment: all of them, the most plausible (None if none), and the
+    priors they were fitted with."""
+
+    finals: list[EuclideanModel]
+    model: EuclideanModel | None
+    prior_weight: float
+    frame_prior: ImageFramePrior | None
+
+
 def _adjust(
     recon: Reconstruction,
     planes: list[np.ndarray],
     scene_points: np.ndarray,
     prior_scale: float,
     seeds: int = 0,
-) -> tuple[list[EuclideanModel], EuclideanModel | None, ImageFramePrior | None]:
+) -> _Adjusted:
     """The adjusted fits from `planes` (canonical frame; the first `seeds` of them given, not
-    searched), the most plausible of them (None if none) and the frame prior used; the
-    priors' weights times `prior_scale`."""
+    searched), with the priors' weights times `prior_scale`."""
     G = recon.frame
     poses = recon.poses @ G
     canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
@@ -202,6 +213,7 @@ def _adjust(
         if weights is None
         else _image_frame_prior(recon, (prior_scale * weights[0], prior_scale * weights[1]))
     )
+    prior_weight = prior_scale * INTRINSICS_PRIOR[case] * recon.epipolar_rms_px
     finals = screen_candidates(
         poses,
         recon.images,
@@ -212,12 +224,11 @@ def _adjust(
         iterations,
         PRUNE_RATIO,
         scene_points,
-        prior_scale * INTRINSICS_PRIOR[case] * recon.epipolar_rms_px,
+        prior_weight,
         frame_prior,
     )
-    if not finals:
-        return finals, None, frame_prior
-    return finals, most_plausible(finals, canonical, SIMILAR_FIT, scene_points), frame_prior
+    model = most_plausible(finals, canonical, SIMILAR_FIT, scene_points) if finals else None
+    return _Adjusted(finals, model, prior_weight, frame_prior)
 
 
 def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
@@ -251,34 +262,28 @@ def estimate_bundle(
     starting planes at infinity, adjusted with the searched ones, e.g. another plan's of the
     same views.
     """
-    G = recon.frame
-    poses = recon.poses @ G  # canonical frame of F: X_c = G^T X
+    G = recon.frame  # canonical frame of F: X_c = G^T X
     canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
     searched = _candidate_planes(recon)
     if not searched and not seed_planes:
         return estimate_linear(recon)
     planes = [G.T @ plane for plane in [*seed_planes, *searched]]
-    case = "two_poses" if len(poses) == 2 else "extra_poses"
     scene_points = recon.scene_points @ G
-    finals, model, frame_prior = _adjust(recon, planes, scene_points, 1.0, len(seed_planes))
-    if model is None:
+    fit = _adjust(recon, planes, scene_points, 1.0, len(seed_planes))
+    if fit.model is None:
         raise DrakeIbvsError(
             "no plane at infinity consistent with the gripper points was found: the "
             "stereo views are inconsistent with one rigid gripper; check the "
             "correspondences"
         )
-    prior_weight = INTRINSICS_PRIOR[case] * recon.epipolar_rms_px
     free = None
-    if prior_weight > 0 or frame_prior is not None:
-        free = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
-        if prior_conflict(model, free[0]):
-            weak_finals, weak_model, weak_frame = _adjust(
-                recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes)
-            )
-            if weak_model is not None:
-                finals, model, frame_prior = weak_finals, weak_model, weak_frame
-                prior_weight *= CONFLICT_PRIOR_SCALE
-                free = None
+    if fit.prior_weight > 0 or fit.frame_prior is not None:
+        free = refit_without_priors(fit.model, recon.images, canonical, FREE_ITERATIONS)
+        if prior_conflict(fit.model, free[0]):
+            weak = _adjust(recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes))
+            if weak.model is not None:
+                fit, free = weak, None
+    finals, model = fit.finals, fit.model
     warnings = ()
     limit = POOR_FIT_RATIO * recon.epipolar_rms_px + POOR_FIT_FLOOR_PX
     if model.rms_px > limit:
@@ -290,12 +295,12 @@ def estimate_bundle(
         )
     kept = model
     model, covariance = _unbiased(
-        model, recon, canonical, scene_points, prior_weight, frame_prior, free
+        model, recon, canonical, scene_points, fit.prior_weight, fit.frame_prior, free
     )
     alternatives = [
-        model_parameters(fit)
-        for fit in finals
-        if fit is not kept and is_admissible(fit, canonical, scene_points)
+        model_parameters(other)
+        for other in finals
+        if other is not kept and is_admissible(other, canonical, scene_points)
     ]
     covariance = covariance.with_alternatives(alternatives)
     return MotionEstimate(
