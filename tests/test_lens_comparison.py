@@ -11,7 +11,7 @@ import pytest
 
 from drake_ibvs.cli import main
 from drake_ibvs.geometry import plan_trajectory
-from drake_ibvs.geometry.lens_comparison import transfer_plane
+from drake_ibvs.geometry.lens_comparison import DISAGREEMENT_Z, transfer_plane
 from drake_ibvs.testing import real_data
 
 
@@ -29,6 +29,12 @@ def _pair(initial: int, goal: int, num_extra: int) -> tuple[dict, tuple[int, int
     extra = tuple(p for p in order if p != initial)[:num_extra]
     arguments = real_data.chessboard_plan_arguments(corners, initial, goal, extra)
     return arguments, size, rig.rotation_deg(initial, goal)
+
+
+def _standard_deviations_apart(plan, other) -> float:
+    """How far apart two plans' turns are, in standard deviations of their difference."""
+    gap = abs(plan.rotation_angle - other.rotation_angle)
+    return gap / np.hypot(plan.rotation_angle_sd, other.rotation_angle_sd)
 
 
 def _document(arguments: dict, size: tuple[int, int]) -> dict:
@@ -98,8 +104,7 @@ def test_plans_that_disagree_with_and_without_the_lens_get_a_warning(tmp_path, c
     arguments, size, truth = _pair(0, 1, 0)
     plan = plan_trajectory(**arguments, image_size=size)
     pinhole = plan_trajectory(**arguments)
-    gap = abs(np.rad2deg(plan.rotation_angle - pinhole.rotation_angle))
-    assert gap > 2.576 * np.rad2deg(np.hypot(plan.rotation_angle_sd, pinhole.rotation_angle_sd))
+    assert _standard_deviations_apart(plan, pinhole) > DISAGREEMENT_Z
     assert any(w.startswith("the plan depends on the lens model") for w in plan.warnings)
     assert abs(np.rad2deg(plan.rotation_angle) - truth) > 3.0  # what the warning is for
     status, document, err = _cli(tmp_path, capsys, _document(arguments, size))
@@ -130,8 +135,7 @@ def test_a_pinhole_plan_that_misfits_the_pixels_does_not_warn_a_good_lens_plan()
     arguments, size, truth = _pair(5, 12, 6)
     plan = plan_trajectory(**arguments, image_size=size)
     pinhole = plan_trajectory(**arguments)
-    gap = abs(np.rad2deg(plan.rotation_angle - pinhole.rotation_angle))
-    assert gap > 2.576 * np.rad2deg(np.hypot(plan.rotation_angle_sd, pinhole.rotation_angle_sd))
+    assert _standard_deviations_apart(plan, pinhole) > DISAGREEMENT_Z
     assert any(w.startswith("the bundle adjustment's RMS") for w in pinhole.warnings)
     assert not plan.warnings
     assert abs(np.rad2deg(plan.rotation_angle) - truth) < 1.5
