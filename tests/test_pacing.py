@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_ibvs.control.pacing import ReferenceClock, TrackingPace, tracking_error_rms
+from drake_ibvs.analysis.metrics import image_error_rms
+from drake_ibvs.control.pacing import ReferenceClock, TrackingPace
 from drake_ibvs.diagram.scenario import load_scenario
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.image_trajectory_planner import ImageTrajectoryPlanner
@@ -51,10 +52,10 @@ def test_the_clock_is_continuous_across_a_change_of_rate() -> None:
 
 def test_the_tracking_error_counts_the_coordinates_seen_only() -> None:
     reference = np.zeros(4)
-    assert tracking_error_rms(np.array([3.0, 4.0, np.nan, np.nan]), reference) == pytest.approx(
+    assert image_error_rms(np.array([3.0, 4.0, np.nan, np.nan]), reference) == pytest.approx(
         math.sqrt(12.5)
     )
-    assert math.isnan(tracking_error_rms(np.full(4, np.nan), reference))
+    assert math.isnan(image_error_rms(np.full(4, np.nan), reference))
 
 
 @pytest.fixture(scope="module")

@@ -19,11 +19,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from drake_ibvs.errors import DrakeIbvsError
 
-__all__ = ["PACE_WHEN", "ReferenceClock", "TrackingPace", "tracking_error_rms"]
+__all__ = ["PACE_WHEN", "ReferenceClock", "TrackingPace"]
 
 #: When a :class:`TrackingPace` applies: only while a fault is seen (a point missing in either
 #: image, or a stale frame), or always.
@@ -53,18 +51,6 @@ class ReferenceClock:
         if rate == self.rate:
             return self
         return ReferenceClock(float(t), self.at(t), float(rate))
-
-
-def tracking_error_rms(s: np.ndarray, reference: np.ndarray) -> float:
-    """RMS of s - s* over the coordinates seen (px); NaN when none is.
-
-    Args:
-        s: (4M,) measured features, NaN for points not seen.
-        reference: (4M,) s* (finite).
-    """
-    error = np.asarray(s, dtype=np.float64) - reference
-    seen = error[np.isfinite(error)]
-    return math.sqrt(float(seen @ seen) / seen.size) if seen.size else math.nan
 
 
 @dataclass(frozen=True)

@@ -61,8 +61,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, Context, EventStatus, State
 
+from drake_ibvs.analysis.metrics import image_error_rms
 from drake_ibvs.control.modes import EXPLORATION_VIEW_USES, REFERENCES
-from drake_ibvs.control.pacing import ReferenceClock, TrackingPace, tracking_error_rms
+from drake_ibvs.control.pacing import ReferenceClock, TrackingPace
 from drake_ibvs.control.timing import (
     DEFAULT_MIN_DURATION,
     DEFAULT_PEAK_FEATURE_SPEED,
@@ -458,7 +459,7 @@ class ImageTrajectoryPlanner(NoWitnessLeafSystem):
         if self._pace.when == "faults" and not (fault or memory.pacing):
             return 1.0, False
         shown = trajectory.value(memory.trajectory_time(t - self._period))
-        rate = self._pace.rate(tracking_error_rms(s, shown))
+        rate = self._pace.rate(image_error_rms(s, shown))
         return rate, fault or rate < 1.0
 
     def _make_plan(self, memory: PlannerMemory, t: float) -> PlannerMemory:
