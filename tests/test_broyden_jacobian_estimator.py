@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from drake_ibvs.control import ExplorationSchedule
+from drake_ibvs.control.exploration import REEXPLORING_TO_REFIT, REEXPLORING_TO_RESTART
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.broyden_jacobian_estimator import BroydenJacobianEstimator
 
@@ -283,11 +284,9 @@ def test_bad_parameters_raise(kwargs):
         BroydenJacobianEstimator(**args)
 
 
-@pytest.mark.parametrize("method", ["broyden", "rls"])
-def test_rising_reexploring_flag_fits_the_new_moves_alone(method):
-    """A re-exploration: the current sample starts the moves, and the next 2N updates are the
-    least-squares fit of those moves, whatever J was (here: a map that has changed)."""
-    J_true = true_jacobian(8)
+def _explored_before_the_map_changed(method: str, J_true: np.ndarray):
+    """An estimator that explored J_true (``reexploring`` down), its driver, whose map has
+    since changed to another (the same image at the arm's q), and that q."""
     schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
     est = BroydenJacobianEstimator(
         M,
@@ -298,15 +297,23 @@ def test_rising_reexploring_flag_fits_the_new_moves_alone(method):
         refit_steps=schedule.num_moves,
     )
     driver = LinearPlantDriver(est, J_true)
-    flag = est.GetInputPort("reexploring")
-    flag.FixValue(driver.context, [0.0])
+    est.GetInputPort("reexploring").FixValue(driver.context, [0.0])
     q = driver.explore(Q_START, schedule)
     before = driver.jacobian_output()
     if method == "broyden":  # partial steps: short of the map
         assert np.max(np.abs(before - J_true)) > 0.3 * np.abs(J_true).max()
     driver.J_true = true_jacobian(9)  # the map has changed since (another pose)
     driver.s0 = driver.s0 + (J_true - driver.J_true) @ q  # the same image at q
-    flag.FixValue(driver.context, [1.0])
+    return est, driver, q, schedule
+
+
+@pytest.mark.parametrize("method", ["broyden", "rls"])
+def test_rising_reexploring_flag_fits_the_new_moves_alone(method):
+    """A re-exploration: the current sample starts the moves, and the next 2N updates are the
+    least-squares fit of those moves, whatever J was (here: a map that has changed)."""
+    est, driver, q, schedule = _explored_before_the_map_changed(method, true_jacobian(8))
+    flag = est.GetInputPort("reexploring")
+    flag.FixValue(driver.context, [REEXPLORING_TO_REFIT])
     q = driver.explore(q, schedule)  # the flag stays up while the moves run
     scale = np.abs(driver.J_true).max()
     np.testing.assert_allclose(driver.jacobian_output(), driver.J_true, atol=1e-9 * scale)
@@ -314,6 +321,38 @@ def test_rising_reexploring_flag_fits_the_new_moves_alone(method):
     flag.FixValue(driver.context, [0.0])
     driver.sample(q)  # no new fit while the flag stays down
     np.testing.assert_allclose(driver.jacobian_output(), driver.J_true, atol=1e-9 * scale)
+
+
+def test_a_restart_flag_learns_j_again_as_the_run_began():
+    """``reexploring`` rising to REEXPLORING_TO_RESTART (a stall) throws J away and learns it
+    again with the method's own partial steps, as the run began: 0.51 of the new map at
+    alpha = 0.3, where the refit above recovers it whole."""
+    est, driver, q, schedule = _explored_before_the_map_changed("broyden", true_jacobian(8))
+    est.GetInputPort("reexploring").FixValue(driver.context, [REEXPLORING_TO_RESTART])
+    driver.explore(q, schedule)
+    scale = np.abs(driver.J_true).max()
+    partial = (1.0 - 0.7**2) * driver.J_true
+    np.testing.assert_allclose(driver.jacobian_output(), partial, atol=1e-9 * scale)
+
+
+def test_a_reset_without_an_initial_fit_learns_with_secant_steps():
+    J_true = true_jacobian(13)
+    schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
+    est = BroydenJacobianEstimator(
+        M, method="broyden", broyden_step=0.3, period=PERIOD, refit_steps=schedule.num_moves
+    )
+    driver = LinearPlantDriver(est, J_true)
+    reset = est.GetInputPort("reset")
+    reset.FixValue(driver.context, [0.0])
+    q = driver.explore(Q_START, schedule)
+    reset.FixValue(driver.context, [1.0])
+    driver.sample(q)
+    np.testing.assert_array_equal(driver.jacobian_output(), 0.0)
+    reset.FixValue(driver.context, [0.0])
+    for k in range(schedule.num_moves):
+        q = q + schedule.command(k * PERIOD) * PERIOD
+        driver.sample(q)
+    np.testing.assert_allclose(driver.jacobian_output(), (1.0 - 0.7**2) * J_true, rtol=1e-9)
 
 
 def test_reexploring_is_ignored_without_refit_steps():
@@ -386,6 +425,7 @@ def test_stale_frames_make_no_update_and_keep_the_previous_sample():
 
 @pytest.mark.parametrize("method", ["broyden", "rls"])
 def test_reset_throws_the_estimate_away_and_starts_a_new_fit(method):
+    """With an initial fit, a reset fits J to the next moves again, as the run began."""
     J_true = true_jacobian(13)
     schedule = ExplorationSchedule(amplitude_rad=0.1, period=PERIOD)
     est = BroydenJacobianEstimator(
@@ -394,6 +434,7 @@ def test_reset_throws_the_estimate_away_and_starts_a_new_fit(method):
         broyden_step=0.3,
         initial_covariance=1e13,
         period=PERIOD,
+        initial_fit_steps=schedule.num_moves,
         refit_steps=schedule.num_moves,
     )
     driver = LinearPlantDriver(est, J_true)
@@ -463,9 +504,7 @@ def test_a_secant_within_the_pixel_noise_is_skipped_after_the_exploration():
     update and keeps the previous sample; a larger one updates as usual, and so does a small
     one during the exploratory moves."""
     J_true = np.random.default_rng(5).normal(scale=10.0, size=(4 * M, N))  # ~10 px/rad
-    est = BroydenJacobianEstimator(
-        M, method="broyden", min_image_step_px=2.5, exploration_end=0.15
-    )
+    est = BroydenJacobianEstimator(M, method="broyden", min_image_step_px=2.5, exploration_end=0.15)
     driver = LinearPlantDriver(est, J_true)
     q = np.zeros(N)
     driver.sample(q)  # t = 0

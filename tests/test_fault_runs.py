@@ -143,3 +143,23 @@ def test_the_exact_jacobian_at_the_wrist_singularity_stays_bounded_and_ends_sing
     assert run.final_image_error_px < 3.0  # the image is matched; the joints are not settled
     undamped = {**overrides, "controller": {"damping": 0.0}}
     assert np.max(_joint_speeds(simulate("paper-case1", overrides=undamped, duration=15.0))) > 10
+
+
+def test_a_stall_short_of_the_goal_after_a_dropout_is_explored_away():
+    """paper-case2 after the dropout of two LEDs: the arm stops short of the goal along the
+    wrist (the estimated J is wrong there) with a few px of error. The stall test re-explores
+    and the run converges; without it the arm is still short at 35 s."""
+    dropout = [{"kind": "dropout", "count": 2, "duration": 1.0}]
+    runs = {}
+    for stall in (3.0, None):
+        overrides = {
+            **BROYDEN,
+            "faults": dropout,
+            "exploration": {"reexplore_stall_error_px": stall},
+        }
+        runs[stall] = simulate("paper-case2", overrides=overrides, duration=35.0)
+    assert runs[3.0].status == "converged" and not runs[3.0].fov_exit
+    assert runs[3.0].details["reexplorations"] >= 1
+    assert runs[3.0].final_joint_error_rad < 0.1
+    assert runs[None].status == "timeout" and runs[None].details["reexplorations"] == 0
+    assert runs[None].final_joint_error_rad > 0.2

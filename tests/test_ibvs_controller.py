@@ -15,6 +15,11 @@ from pydrake.systems.primitives import (
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_ibvs.control import ExplorationSchedule, Reexploration
+from drake_ibvs.control.exploration import (
+    REEXPLORING_TO_REFIT,
+    REEXPLORING_TO_RESTART,
+    inward_move_signs,
+)
 from drake_ibvs.control.ibvs_law import PUMA560_MAX_JOINT_VELOCITY
 from drake_ibvs.diagram.servo_config import ControllerConfig
 from drake_ibvs.errors import DrakeIbvsError
@@ -292,7 +297,7 @@ def test_tracking_loss_runs_the_exploration_again_with_its_flag():
     for k in range(schedule.num_moves):  # above it: the schedule's moves, whatever the error
         command, flag = step(start + k * T, 26.0 if k == 0 else 0.0)
         np.testing.assert_array_equal(command, schedule.command(k * T))
-        assert flag == 1.0
+        assert flag == REEXPLORING_TO_REFIT
     assert controller.reexploration_count(ctx) == 1
     end = start + schedule.duration
     _, flag = step(end, 26.0)  # within min_interval_s of the last one: servo
@@ -305,8 +310,140 @@ def test_tracking_loss_runs_the_exploration_again_with_its_flag():
     assert flag == 0.0 and controller.reexploration_count(ctx) == 2
 
 
+def _stall_controller(**policy):
+    schedule = ExplorationSchedule(0.1, T, N)
+    policy = Reexploration(**{"tracking_error_px": 25.0, "stall_error_px": 3.0, **policy})
+    controller = _plain(max_joint_velocity=None, exploration=schedule, reexploration=policy)
+    ctx = controller.CreateDefaultContext()
+    controller.GetInputPort("jacobian").FixValue(ctx, true_jacobian(3).ravel())
+    controller.GetInputPort("reference_rate").FixValue(ctx, np.zeros(4 * M))
+    return controller, ctx, schedule
+
+
+def _stall_step(controller, ctx, t: float, s_star: np.ndarray, error_px: float) -> float:
+    ctx.SetTime(t)
+    controller.GetInputPort("reference").FixValue(ctx, s_star)
+    controller.GetInputPort("features").FixValue(ctx, s_star + error_px)  # RMS = error_px
+    ctx.SetDiscreteState(controller.EvalUniquePeriodicDiscreteUpdate(ctx))
+    return controller.GetOutputPort("reexploring").Eval(ctx)[0]
+
+
+def test_a_stall_at_a_standing_reference_runs_the_exploration_again():
+    """s* at rest and the arm short of it by 4 px RMS, under the tracking threshold: after
+    stall_time_s of samples the moves run again; at 2 px (within the bound) they do not."""
+    for error_px, expected in ((4.0, True), (2.0, False)):
+        controller, ctx, schedule = _stall_controller(stall_time_s=1.0)
+        t0 = schedule.duration + T
+        flags = [_stall_step(controller, ctx, t0 + k * T, S0, error_px) for k in range(15)]
+        # 10 samples fill the 1 s window; the 11th update starts the moves.
+        assert (controller.reexploration_count(ctx) == 1) is expected
+        if expected:
+            # ... flagged so that the estimator learns J again as the run began.
+            assert flags[:10] == [0.0] * 10 and flags[10:] == [REEXPLORING_TO_RESTART] * 5
+
+
+def test_a_moving_reference_a_short_window_or_a_falling_error_is_no_stall():
+    controller, ctx, schedule = _stall_controller(stall_time_s=1.0)
+    t0 = schedule.duration + T
+    for k in range(30):  # s* moves a little each period: tracking, not a stall
+        _stall_step(controller, ctx, t0 + k * T, S0 + 0.01 * k, 6.0)
+    assert controller.reexploration_count(ctx) == 0
+    t1 = t0 + 30 * T
+    for k in range(11):  # at rest, the error falling from 8 to 4 px: progress, not a stall
+        _stall_step(controller, ctx, t1 + k * T, S0, 8.0 - 0.4 * k)
+    assert controller.reexploration_count(ctx) == 0
+    t2 = t1 + 11 * T
+    _stall_step(controller, ctx, t2, S0 + 1.0, 6.0)  # s* moves: the window starts again
+    _stall_step(controller, ctx, t2 + T, S0 + 1.0, 0.0)
+    for k in range(2, 10):  # at rest, but for less than the window
+        _stall_step(controller, ctx, t2 + k * T, S0 + 1.0, 6.0)
+    assert controller.reexploration_count(ctx) == 0
+    # The mean decides, not each sample: nine samples at 6 px and one at 0 average 5.4 px.
+    _stall_step(controller, ctx, t2 + 10 * T, S0 + 1.0, 6.0)
+    assert controller.reexploration_count(ctx) == 1
+
+
+def test_inward_move_signs_turn_each_move_away_from_the_nearest_border():
+    """Point 0 sits 10 px from the right border of the left image; joint 0 moves u of every
+    point by +100 px/rad, joint 1 by -100 px/rad: at a = 0.1 rad (x2 safety, 20 px) joint 0's
+    out move must go -, and joint 1's +, so that point 0 moves left, inwards."""
+    upper = np.repeat([[300.0, 300.0], [300.0, 300.0]], M, axis=0).ravel()
+    s = np.full(4 * M, 150.0)
+    s[0] = 290.0
+    J = np.zeros((4 * M, N))
+    J[0::2, 0], J[0::2, 1] = 100.0, -100.0
+    signs, room = inward_move_signs(s, J, 0.1, upper)
+    np.testing.assert_array_equal(signs[:2], [-1.0, 1.0])
+    np.testing.assert_allclose(room[:2], [30.0, 30.0])  # 10 px + 20 px inwards
+    np.testing.assert_array_equal(signs[2:], 1.0)  # joints that move nothing: as scheduled
+    np.testing.assert_allclose(room[2:], 10.0)
+    s[0] = np.nan  # unseen points do not count
+    _, room = inward_move_signs(s, J, 0.1, upper)
+    np.testing.assert_allclose(room[:2], 130.0)
+    # A move too large either way: the room says so (negative).
+    _, room = inward_move_signs(np.full(4 * M, 150.0), 10.0 * J, 0.1, upper)
+    assert room[0] < 0.0
+
+
+def _stall_with_image_sizes(s_star: np.ndarray, J: np.ndarray):
+    schedule = ExplorationSchedule(0.1, T, N)
+    policy = Reexploration(tracking_error_px=25.0, stall_error_px=3.0, stall_time_s=0.5)
+    controller = _plain(
+        max_joint_velocity=None,
+        exploration=schedule,
+        reexploration=policy,
+        image_sizes=((300, 300), (300, 300)),
+    )
+    ctx = controller.CreateDefaultContext()
+    controller.GetInputPort("jacobian").FixValue(ctx, J.ravel())
+    controller.GetInputPort("reference_rate").FixValue(ctx, np.zeros(4 * M))
+    t0 = schedule.duration + T
+    for k in range(6):
+        _stall_step(controller, ctx, t0 + k * T, s_star, 4.0)
+    command = controller.GetOutputPort("joint_velocity_command").Eval(ctx)
+    return controller, ctx, np.asarray(command), schedule
+
+
+def test_a_stall_moves_the_joints_inwards_or_does_not_start():
+    s_star = np.full(4 * M, 150.0)
+    s_star[0] = 282.0  # + 4 px of error: 14 px from the right border
+    J = np.zeros((4 * M, N))
+    J[0::2, 0] = 50.0  # joint 0: +50 px/rad on every u, 10 px predicted at a = 0.1 rad
+    controller, ctx, command, schedule = _stall_with_image_sizes(s_star, J)
+    assert controller.reexploration_count(ctx) == 1
+    np.testing.assert_array_equal(command, -schedule.command(0.0))  # joint 0 out the - way
+    J[0::2, 1] = 1000.0  # joint 1 would move the points 200 px: out of view either way
+    J[1::2, 1] = 1000.0
+    controller, ctx, command, _ = _stall_with_image_sizes(s_star, J)
+    assert controller.reexploration_count(ctx) == 0
+    np.testing.assert_array_equal(controller.GetOutputPort("reexploring").Eval(ctx), [0.0])
+
+
+def test_bad_image_sizes_raise():
+    with pytest.raises(DrakeIbvsError, match="image_sizes"):
+        _plain(image_sizes=((300, 300),))
+    with pytest.raises(DrakeIbvsError, match="image_sizes"):
+        _plain(image_sizes=((300, 0), (300, 300)))
+
+
+def test_the_stall_test_alone_needs_no_tracking_threshold():
+    controller, ctx, schedule = _stall_controller(tracking_error_px=None, stall_time_s=0.5)
+    t0 = schedule.duration + T
+    assert _stall_step(controller, ctx, t0, S0, 40.0) == 0.0  # no tracking test
+    for k in range(1, 6):
+        _stall_step(controller, ctx, t0 + k * T, S0, 40.0)
+    assert controller.reexploration_count(ctx) == 1
+
+
 @pytest.mark.parametrize(
-    "kwargs", [{"tracking_error_px": 0.0}, {"max_count": 0}, {"min_interval_s": -1.0}]
+    "kwargs",
+    [
+        {"tracking_error_px": 0.0},
+        {"max_count": 0},
+        {"min_interval_s": -1.0},
+        {"stall_error_px": -1.0},
+        {"stall_time_s": 0.0},
+    ],
 )
 def test_bad_reexploration_raises(kwargs):
     with pytest.raises(DrakeIbvsError, match="Reexploration"):
@@ -416,7 +553,8 @@ def test_reset_starts_a_reexploration_without_a_policy():
     )
     assert outs[0]["reexploring"][0] == 0.0
     for k in (1, 2):
-        assert outs[k]["reexploring"][0] == 1.0 and outs[k]["hold_reference"][0] == 1.0
+        assert outs[k]["reexploring"][0] == REEXPLORING_TO_RESTART
+        assert outs[k]["hold_reference"][0] == 1.0
         np.testing.assert_array_equal(
             outs[k]["joint_velocity_command"], schedule.command((k - 1) * T)
         )

@@ -42,6 +42,8 @@ def test_overrides_merge_into_nested_sections_and_leave_the_original_alone():
         ("{planner: {method: ''}}", "planner.method"),
         ("{controller: {gain_at_goal: 0}}", "or null for a constant gain"),
         ("{exploration: {reexplore_tracking_error_px: 0}}", "null = never"),
+        ("{exploration: {reexplore_stall_error_px: -1}}", "reexplore_stall_error_px"),
+        ("{exploration: {reexplore_stall_time_s: 0}}", "reexplore_stall_time_s"),
         ("{robot: kuka}", "robot must be one of"),
         ("{cameras: []}", "exactly two cameras"),
         ("{features: {source: rendered, respect_image_bounds: false}}", "rendered features"),

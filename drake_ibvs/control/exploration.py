@@ -27,10 +27,22 @@ import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
 
-__all__ = ["DEFAULT_EXPLORATION_AMPLITUDE", "ExplorationSchedule", "Reexploration"]
+__all__ = [
+    "DEFAULT_EXPLORATION_AMPLITUDE",
+    "REEXPLORING_TO_REFIT",
+    "REEXPLORING_TO_RESTART",
+    "ExplorationSchedule",
+    "Reexploration",
+    "inward_move_signs",
+]
 
 #: a (rad), see the module docstring.
 DEFAULT_EXPLORATION_AMPLITUDE = 0.1
+#: The controller's ``reexploring`` flag while a re-exploration runs: after a lost track the
+#: estimator fits J to the new moves; after a stall or a reset it learns J again from its
+#: initial value, as the run began (:class:`Reexploration`).
+REEXPLORING_TO_REFIT = 1.0
+REEXPLORING_TO_RESTART = 2.0
 
 # Relative tolerance on t / T when deciding which period a sample time falls in: periodic event
 # times k T are computed in floating point and may land a few ulps on either side.
@@ -129,6 +141,46 @@ class ExplorationSchedule:
         )
 
 
+def inward_move_signs(
+    s: np.ndarray,
+    jacobian: np.ndarray,
+    amplitude_rad: float,
+    image_upper: np.ndarray,
+    safety: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint, the direction of the out move that keeps the points seen further inside the
+    images, as the estimated J predicts it.
+
+    A re-exploration near the image border moves the LEDs by tens of pixels per joint; moving
+    each joint out the other way round costs the fit nothing (it uses the measured dq), and
+    the images are usually roomier on one side. J is an estimate, often short of the true map
+    (partial Broyden steps), hence the ``safety`` factor on its prediction.
+
+    Args:
+        s: (4M,) features (px), NaN where not seen.
+        jacobian: (4M, N) the estimated J (px/rad).
+        amplitude_rad: a, the move of each joint (rad).
+        image_upper: (4M,) the width or height of the image of each coordinate (px); the
+            lower bound is 0.
+        safety: the factor on the predicted image motion.
+
+    Returns:
+        (signs, room): (N,) +1 or -1 per joint, and (N,) the least distance (px) from a
+        border that the predicted out pose keeps with that sign (negative: outside).
+    """
+    seen = np.isfinite(s)
+    if not seen.any():
+        n = jacobian.shape[1]
+        return np.ones(n), np.full(n, np.inf)
+    x = s[seen][:, None]  # (S, 1)
+    upper = image_upper[seen][:, None]
+    motion = safety * amplitude_rad * jacobian[seen]  # (S, N)
+    out_poses = (x + motion, x - motion)  # (S, N) each: the + and the - move
+    rooms = [np.minimum(pose, upper - pose).min(axis=0) for pose in out_poses]
+    signs = np.where(rooms[1] > rooms[0], -1.0, 1.0)
+    return signs, np.maximum(rooms[0], rooms[1])
+
+
 @dataclass(frozen=True)
 class Reexploration:
     """When to run the exploration again during the servo: the estimated J has gone wrong.
@@ -141,21 +193,40 @@ class Reexploration:
     the new moves (benchmarks/README.md, "tasks.py": with the exact J the same plans are
     tracked within 6-7 px).
 
+    A J wrong along a direction that moves the image little shows another way: s*(t) has
+    reached the goal and the arm stops short of it, with an error a few pixels over the noise,
+    because the servo barely moves along that direction. When s* has stood still for
+    ``stall_time_s``, the RMS of s - s* has averaged over ``stall_error_px`` in that time and
+    has not fallen (its newer half averages over 0.9 of its older half), the moves run again
+    too, and the estimator learns J again from its initial value, as the run began, instead
+    of fitting it to the moves (benchmarks/README.md, "faults.py").
+
     Attributes:
-        tracking_error_px: RMS of s - s*(t) (pixels) that starts a re-exploration (> 0).
-        max_count: at most this many per task (>= 1).
+        tracking_error_px: RMS of s - s*(t) (pixels) that starts a re-exploration (> 0), or
+            None: the tracking error starts none.
+        max_count: at most this many per task (>= 1), whichever test starts them.
         min_interval_s: the servo runs at least this long between two (s, >= 0).
+        stall_error_px: the RMS of s - s* (pixels, > 0), averaged over ``stall_time_s`` with
+            s* at rest, that starts one, or None: never.
+        stall_time_s: the window of the stall test (s, > 0).
     """
 
-    tracking_error_px: float = 25.0
+    tracking_error_px: float | None = 25.0
     max_count: int = 2
     min_interval_s: float = 2.0
+    stall_error_px: float | None = None
+    stall_time_s: float = 3.0
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.tracking_error_px) and self.tracking_error_px > 0.0):
+        for name in ("tracking_error_px", "stall_error_px"):
+            value = getattr(self, name)
+            if value is not None and not (np.isfinite(value) and value > 0.0):
+                raise DrakeIbvsError(
+                    f"Reexploration.{name} must be > 0 (pixels) or None, got {value}."
+                )
+        if not (np.isfinite(self.stall_time_s) and self.stall_time_s > 0.0):
             raise DrakeIbvsError(
-                f"Reexploration.tracking_error_px must be > 0 (pixels), got "
-                f"{self.tracking_error_px}."
+                f"Reexploration.stall_time_s must be > 0 (s), got {self.stall_time_s}."
             )
         if int(self.max_count) != self.max_count or self.max_count < 1:
             raise DrakeIbvsError(

@@ -126,14 +126,22 @@ class ExplorationConfig:
         reexplore_tracking_error_px: with the planned reference and an estimated J, run the
             moves again when the RMS of s - s*(t) exceeds this (px); null = never
             (``drake_ibvs.control.exploration.Reexploration``).
-        max_reexplorations: at most this many per run.
+        max_reexplorations: at most this many per run, whichever test starts them.
         reexplore_interval_s: the servo runs at least this long between two (s).
+        reexplore_stall_error_px: with the Broyden estimator, also run them, and learn J
+            again as the run began, when s*(t) has stood still for ``reexplore_stall_time_s``,
+            the RMS of s - s* has averaged over this (px) in that time and has not fallen:
+            the arm has stopped short of the goal; null = never. (RLS learnt again from zero
+            is a least-squares fit of the moves, which left the arm as short as before.)
+        reexplore_stall_time_s: the window of that test (s).
     """
 
     amplitude_rad: float = DEFAULT_EXPLORATION_AMPLITUDE
     reexplore_tracking_error_px: float | None = 25.0
     max_reexplorations: int = 2
     reexplore_interval_s: float = 2.0
+    reexplore_stall_error_px: float | None = None
+    reexplore_stall_time_s: float = 3.0
 
     def validate(self, where: str) -> None:
         _positive(where, "exploration.amplitude_rad", self.amplitude_rad, " (rad)")
@@ -150,6 +158,14 @@ class ExplorationConfig:
                 f"{self.max_reexplorations}."
             )
         _non_negative(where, "exploration.reexplore_interval_s", self.reexplore_interval_s, " s")
+        if self.reexplore_stall_error_px is not None:
+            _positive(
+                where,
+                "exploration.reexplore_stall_error_px",
+                self.reexplore_stall_error_px,
+                " (px; null = never)",
+            )
+        _positive(where, "exploration.reexplore_stall_time_s", self.reexplore_stall_time_s, " s")
 
 
 @dataclass

@@ -54,6 +54,9 @@ class VisualServo(Diagram):
         num_joints: N.
         joint_limits: (N, 2) rad, the arm's joint limits (its interface data, not ground
             truth), kept when ``controller.respect_joint_limits``.
+        image_sizes: ((width, height), (width, height)) px of the left and right images (the
+            cameras' interface data), or None; a re-exploration after a stall then moves the
+            joints the way that keeps the LEDs inside them (``IbvsController``).
 
     Attributes (for tests and analysis): ``planner``, ``estimator`` (or None), ``controller``.
     """
@@ -71,6 +74,7 @@ class VisualServo(Diagram):
         calibration: np.ndarray | None = None,
         num_joints: int = 6,
         joint_limits: np.ndarray | None = None,
+        image_sizes: tuple[tuple[float, float], tuple[float, float]] | None = None,
     ) -> None:
         super().__init__()
         if jacobian not in JACOBIANS:
@@ -135,9 +139,16 @@ class VisualServo(Diagram):
             jacobian_port = external.get_output_port()
         reexploration = None
         threshold = exploration.reexplore_tracking_error_px
-        if threshold is not None and planner.reference == "planned" and self.estimator:
+        # Learnt again from zero, RLS is a least-squares fit of the moves, which leaves the
+        # arm as short as before: the stall test serves Broyden only (ExplorationConfig).
+        stall = exploration.reexplore_stall_error_px if jacobian == "broyden" else None
+        if (threshold, stall) != (None, None) and planner.reference == "planned" and self.estimator:
             reexploration = Reexploration(
-                threshold, exploration.max_reexplorations, exploration.reexplore_interval_s
+                threshold,
+                exploration.max_reexplorations,
+                exploration.reexplore_interval_s,
+                stall,
+                exploration.reexplore_stall_time_s,
             )
         self.controller = builder.AddNamedSystem(
             "controller",
@@ -158,6 +169,7 @@ class VisualServo(Diagram):
                 joint_limits=joint_limits if controller.respect_joint_limits else None,
                 joint_limit_margin=controller.joint_limit_margin,
                 singular_threshold=controller.singular_threshold,
+                image_sizes=image_sizes,
             ),
         )
         builder.Connect(jacobian_port, self.controller.GetInputPort("jacobian"))
@@ -217,4 +229,5 @@ def make_visual_servo(scenario, goal_features: np.ndarray) -> VisualServo:
         controller=scenario.controller,
         exploration=scenario.exploration,
         joint_limits=np.asarray(arm_named(scenario.robot).joint_limits, dtype=float),
+        image_sizes=tuple((camera.width, camera.height) for camera in scenario.cameras),
     )

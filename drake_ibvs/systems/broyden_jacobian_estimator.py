@@ -8,13 +8,13 @@ Ports (M feature points, N joints):
 * input ``features`` (4M): s = [u_L1, v_L1, ..., u_LM, v_LM, u_R1, ..., v_RM] (pixels), NaN for
   invisible points;
 * input ``q`` (N): measured joint positions (rad);
-* input ``reexploring`` (1, optional): the controller's flag; when it rises the estimator fits
-  J afresh to the next ``refit_steps`` updates (below);
+* input ``reexploring`` (1, optional): the controller's flag; when it rises to
+  ``REEXPLORING_TO_REFIT`` the estimator fits J afresh to the next ``refit_steps`` updates, to
+  ``REEXPLORING_TO_RESTART`` it starts J over as a reset does (below);
 * input ``fresh`` (1, optional): 0.0 when the features are a held copy of an older frame
   (``FaultInjector``); such samples make no update (unconnected: every frame is fresh);
-* input ``reset`` (1, optional): 1.0 throws J away (back to ``initial_jacobian``) and starts a
-  new fit, as a re-exploration does (``FaultInjector``'s ``estimator_reset``; unconnected:
-  never);
+* input ``reset`` (1, optional): 1.0 throws J away (back to ``initial_jacobian``) and learns
+  it again as the run began (``FaultInjector``'s ``estimator_reset``; unconnected: never);
 * output ``jacobian`` (4M * N): the estimate J, row-major (``J.reshape(4 * M, N)``).
 
 Discrete state, two groups: ``J`` (4M N, the output) and the estimator's memory, one vector
@@ -38,7 +38,8 @@ often (their YAML, benchmarks/README.md "tasks.py").
 Refit. A re-exploration (the ``reexploring`` input rising,
 :class:`~drake_ibvs.control.exploration.Reexploration`) starts such a fit again: P = p I, the
 current sample becomes the first of the new moves, and the next ``refit_steps`` updates fit J
-to them alone.
+to them alone. A re-exploration that starts the estimate over (the flag rising to
+``REEXPLORING_TO_RESTART``: a stall at the goal) begins as a reset does, below.
 
 Updates it cannot trust are skipped:
 
@@ -61,8 +62,12 @@ Updates it cannot trust are skipped:
   images one outlier moves it little. During a fit from exploration J is unknown and the gate
   is off.
 
-Reset (``reset`` >= 0.5): J = ``initial_jacobian``, P = p I and the next ``refit_steps`` (or
-``initial_fit_steps`` when 0) updates are a new least-squares fit starting at this sample.
+Reset (``reset`` >= 0.5): J = ``initial_jacobian`` and P = p I, and J is learnt again as the
+run began: a least-squares fit of the next ``initial_fit_steps`` updates, then the method's own
+(from the first update when 0). With partial Broyden steps that is the short J of the start,
+which moves the arm along the weakest joint directions at about the gain's pace; a
+least-squares fit of the same moves at +-3 px inflates the weakest singular value and turns
+its direction, and the arm then barely moves along it (benchmarks/README.md, "faults.py").
 The controller's ``reset`` input starts a re-exploration at the same sample; its rising
 ``reexploring`` one period later restarts the fit at the first sample of the moves.
 
@@ -83,6 +88,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 
+from drake_ibvs.control.exploration import REEXPLORING_TO_RESTART
 from drake_ibvs.control.jacobian_update import (
     DEFAULT_FORGETTING,
     DEFAULT_INITIAL_COVARIANCE,
@@ -98,7 +104,6 @@ from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.systems.leaf_system import NoWitnessLeafSystem
 
 __all__ = ["BroydenJacobianEstimator"]
-
 
 
 class BroydenJacobianEstimator(NoWitnessLeafSystem):
@@ -300,6 +305,15 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         seen = ds[np.isfinite(ds)]
         return bool(seen.size) and math.sqrt(seen @ seen / seen.size) < self._min_image_step
 
+    def _start_over(self, memory: np.ndarray, discrete_state: DiscreteValues) -> None:
+        """J = ``initial_jacobian``, learnt again from this sample as the run began."""
+        layout = self._memory
+        discrete_state.set_value(self._J_index, self._J0)
+        memory[layout.P] = self._initial_P
+        memory[layout.fitted] = 0.0
+        memory[layout.fit_steps] = self._initial_fit_steps
+        memory[layout.have_prev] = 0.0
+
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         layout = self._memory
         memory = context.get_discrete_state(self._memory_index).get_value().copy()
@@ -316,19 +330,17 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         if self._refit_steps and self._reexploring_port.HasValue(context):
             reexploring = self._reexploring_port.Eval(context)[0]
             if reexploring > 0.5 and memory[layout.reexploring] < 0.5:
-                # A fresh fit: this sample starts the new moves (module docstring).
-                memory[layout.P] = self._initial_P
-                memory[layout.fitted] = 0.0
-                memory[layout.fit_steps] = self._refit_steps
-                memory[layout.have_prev] = 0.0
+                # This sample starts the new moves (module docstring).
+                if reexploring > REEXPLORING_TO_RESTART - 0.5:
+                    self._start_over(memory, discrete_state)
+                else:  # a fresh fit
+                    memory[layout.P] = self._initial_P
+                    memory[layout.fitted] = 0.0
+                    memory[layout.fit_steps] = self._refit_steps
+                    memory[layout.have_prev] = 0.0
             memory[layout.reexploring] = reexploring
         if self._reset_port.HasValue(context) and self._reset_port.Eval(context)[0] > 0.5:
-            # Throw J away; a new fit starts at this sample (module docstring).
-            discrete_state.set_value(self._J_index, self._J0)
-            memory[layout.P] = self._initial_P
-            memory[layout.fitted] = 0.0
-            memory[layout.fit_steps] = self._refit_steps or self._initial_fit_steps
-            memory[layout.have_prev] = 0.0
+            self._start_over(memory, discrete_state)  # throw J away (module docstring)
         if self._fresh_port.HasValue(context) and self._fresh_port.Eval(context)[0] < 0.5:
             q = None  # a held frame: nothing new to learn from, keep the previous sample
         if q is None:

@@ -14,8 +14,10 @@ Ports (M feature points, N joints):
 * input ``reset`` (1, optional): 1.0 when the Jacobian estimate has been thrown away (the
   estimator's ``reset``); the controller then explores again; unconnected: never;
 * input ``joint_positions`` (N, needed with ``joint_limits``): measured q (rad);
-* output ``reexploring`` (1): 1.0 while a re-exploration runs, else 0.0 (for the estimator's
-  ``reexploring`` input, and the planner's ``hold`` when ``hold_reference`` is not used);
+* output ``reexploring`` (1): while a re-exploration runs ``REEXPLORING_TO_REFIT`` (after a
+  lost track) or ``REEXPLORING_TO_RESTART`` (after a stall or a reset), else 0.0 (for the
+  estimator's ``reexploring`` input, and the planner's ``hold`` when ``hold_reference`` is not
+  used);
 * output ``hold_reference`` (1): 1.0 while s*(t) should stand still: a re-exploration runs or
   the controller waits with the arm stopped (for the planner's ``hold``);
 * output ``waiting`` (1): why the arm is stopped: 0 not waiting, 1 too few points seen
@@ -35,11 +37,22 @@ the goal, ``gain_at_goal`` at it.
 Re-exploration (optional, a :class:`~drake_ibvs.control.exploration.Reexploration`): when,
 after the start-up exploration, the RMS of s - s* over the coordinates seen exceeds its
 ``tracking_error_px``, the controller runs the exploration schedule again from the current
-pose (the same moves, out and back) and raises ``reexploring`` for its duration; at most
-``max_count`` times, ``min_interval_s`` of servo apart. The features lag the joints by a
-period, so the planner and the estimator see the flag one period after the first move. A
-``reset`` also starts one (it does not count against ``max_count``; during the start-up
-exploration it is ignored: that exploration is already running).
+pose (the same moves, out and back) and raises ``reexploring`` to ``REEXPLORING_TO_REFIT``
+for its duration. With its ``stall_error_px`` a stall starts one too, flagged
+``REEXPLORING_TO_RESTART``: s* has not changed for ``stall_time_s`` (fresh frames, enough
+points seen, no exploration meanwhile), the RMS of s - s* over the coordinates seen has
+averaged over ``stall_error_px`` in that time, and it has not fallen (the newer half of the
+window averages over 0.9 of the older half). At most ``max_count`` in all, ``min_interval_s``
+of servo apart. The features lag the joints by a period, so the planner and the estimator see
+the flag one period after the first move. A ``reset`` also starts one, flagged
+``REEXPLORING_TO_RESTART`` (it does not count against ``max_count``; during the start-up
+exploration it is ignored: that exploration is already running). With
+``image_sizes``, in a re-exploration after a stall each joint moves out the way that J
+predicts keeps the LEDs further inside the images
+(:func:`~drake_ibvs.control.exploration.inward_move_signs`); when even that would take an LED
+out, the stall starts none. A stall ends near the goal, often near the border, where the
+moves of a lost track, made from the middle of the path, seldom go; those keep the schedule's
+directions (benchmarks/README.md, "faults.py": choosing them too lost fault-free runs).
 
 Faults (all off by default, the command is then computed as before):
 
@@ -66,7 +79,13 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 
-from drake_ibvs.control.exploration import ExplorationSchedule, Reexploration
+from drake_ibvs.control.exploration import (
+    REEXPLORING_TO_REFIT,
+    REEXPLORING_TO_RESTART,
+    ExplorationSchedule,
+    Reexploration,
+    inward_move_signs,
+)
 from drake_ibvs.control.ibvs_law import (
     DEFAULT_DAMPING,
     DEFAULT_GAIN,
@@ -103,6 +122,11 @@ DEFAULT_SINGULAR_THRESHOLD = 5.0
 # The status vector: [waiting, singular, joint_limit, consecutive stale frames, sigma_min],
 # then one flag per joint, 1.0 where a limit held it (from index _JOINTS on).
 _WAITING, _SINGULAR, _LIMITED, _STALE, _SIGMA, _JOINTS = range(6)
+# A stall also means no progress: the newer half of the window's errors averages over this
+# fraction of the older half's.
+_STALL_PROGRESS = 0.9
+# The kinds of re-exploration: after a lost track, after a stall.
+_AFTER_LOSS, _AFTER_STALL = 0, 1
 
 # Tolerance for "the exploration period is an integer multiple of the controller period" and
 # for "the exploration speed is within the limits".
@@ -134,6 +158,10 @@ class IbvsController(NoWitnessLeafSystem):
         joint_limit_margin: distance kept from them (rad, >= 0).
         singular_threshold: report ``singular`` below this smallest singular value (pixels /
             rad; default 5; 0: not computed).
+        image_sizes: ((width, height), (width, height)) px of the left and right images, or
+            None; with them a re-exploration after a stall moves every joint out the way that
+            keeps the LEDs further inside the images, or does not start if they would leave
+            (module docstring).
     """
 
     def __init__(
@@ -154,6 +182,7 @@ class IbvsController(NoWitnessLeafSystem):
         joint_limits: np.ndarray | Sequence[Sequence[float]] | None = None,
         joint_limit_margin: float = DEFAULT_JOINT_LIMIT_MARGIN,
         singular_threshold: float = DEFAULT_SINGULAR_THRESHOLD,
+        image_sizes: Sequence[Sequence[float]] | None = None,
     ) -> None:
         super().__init__()
         if int(num_points) != num_points or num_points < 1:
@@ -232,6 +261,16 @@ class IbvsController(NoWitnessLeafSystem):
         self._max_stale = int(max_stale_periods)
         self._joint_limit_margin = float(joint_limit_margin)
         self._singular_threshold = float(singular_threshold)
+        self._image_upper = None
+        if image_sizes is not None:
+            sizes = np.asarray(image_sizes, dtype=float)
+            if sizes.shape != (2, 2) or not np.all(np.isfinite(sizes) & (sizes > 0.0)):
+                raise DrakeIbvsError(
+                    "image_sizes must be ((width, height), (width, height)) px of the left and "
+                    f"right images, got {np.asarray(image_sizes).tolist()}."
+                )
+            # (4M,): u then v of each point, the left image's M points, then the right's.
+            self._image_upper = np.repeat(sizes, self._num_points, axis=0).ravel()
         self._guarded = bool(
             self._min_points or self._joint_limits is not None or self._singular_threshold
         )
@@ -248,6 +287,16 @@ class IbvsController(NoWitnessLeafSystem):
         # [start time of the running re-exploration (NaN: none yet), how many so far]
         self._reexploration_index = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
         self._reexploring_index = self.DeclareDiscreteState(1)
+        # The direction (+1 or -1) of each joint's out move in the running re-exploration.
+        self._signs_index = self.DeclareDiscreteState(np.ones(self._num_joints))
+        # The stall window: [samples in it, s* at the last one (4M), the RMS errors of the last
+        # K samples, newest first]; used with a stall test.
+        self._stall_samples = 0
+        if reexploration is not None and reexploration.stall_error_px is not None:
+            self._stall_samples = max(1, round(reexploration.stall_time_s / self._period))
+        self._stall_index = self.DeclareDiscreteState(
+            np.concatenate([[0.0], np.full(n, np.nan), np.zeros(self._stall_samples)])
+        )
         self._status_index = self.DeclareDiscreteState(self._cleared_status())
         self.DeclarePeriodicDiscreteUpdateEvent(self._period, 0.0, self._update)
         self._command_port = self.DeclareStateOutputPort(
@@ -316,7 +365,8 @@ class IbvsController(NoWitnessLeafSystem):
         return self._reexploration
 
     def reexploration_count(self, context: Context) -> int:
-        """How many re-explorations have started in ``context``."""
+        """How many re-explorations have started in ``context`` (after lost tracks and after
+        stalls; not those of a ``reset``)."""
         return int(context.get_discrete_state(self._reexploration_index).GetAtIndex(1))
 
     def waiting(self, context: Context) -> int:
@@ -356,7 +406,8 @@ class IbvsController(NoWitnessLeafSystem):
         if self._exploration is not None and self._exploration.is_exploring(t):
             return self._exploration.command(t)
         if since is not None:
-            return self._exploration.command(since)
+            signs = context.get_discrete_state(self._signs_index).get_value()
+            return self._exploration.command(since) * signs
         s_star = self._reference_port.Eval(context)
         if not math.isfinite(s_star.sum()):  # the planner has not planned yet
             return np.zeros(self._num_joints)
@@ -377,22 +428,68 @@ class IbvsController(NoWitnessLeafSystem):
             return since
         return None
 
-    def _should_reexplore(self, context: Context, t: float, start: float, count: float) -> bool:
-        """Whether the tracking error starts a re-exploration at t (module docstring), after
-        ``count`` of them, the last one started at ``start``."""
+    def _reexploration_due(
+        self, context: Context, t: float, start: float, count: float, stalled: bool
+    ) -> int | None:
+        """Which re-exploration starts at t (module docstring), after ``count`` of them, the
+        last one started at ``start``: ``_AFTER_STALL`` (``stalled``), ``_AFTER_LOSS`` (the
+        tracking error) or None."""
         policy = self._reexploration
-        if policy is None or self._exploration.is_exploring(t):
-            return False
-        if count >= policy.max_count:
-            return False
+        if policy is None or self._exploration.is_exploring(t) or count >= policy.max_count:
+            return None
+        if count and t < start + self._exploration.duration + policy.min_interval_s - 1e-9:
+            return None
         s = self._features_port.Eval(context)
         if self._too_few_points(s):  # waiting for the points, not lost on the track
-            return False
-        if count and t < start + self._exploration.duration + policy.min_interval_s - 1e-9:
-            return False
+            return None
+        if stalled:
+            return _AFTER_STALL
+        if policy.tracking_error_px is None:
+            return None
         error = s - self._reference_port.Eval(context)
         seen = error[np.isfinite(error)]
-        return bool(seen.size) and math.sqrt(seen @ seen / seen.size) > policy.tracking_error_px
+        lost = bool(seen.size) and math.sqrt(seen @ seen / seen.size) > policy.tracking_error_px
+        return _AFTER_LOSS if lost else None
+
+    def _stall_test(self, context: Context, t: float, stale: bool) -> tuple[np.ndarray, bool]:
+        """The stall window (state layout above) after the sample at t, and whether it shows a
+        stall (module docstring). The window restarts unless s* stands where it stood, on a
+        fresh frame with enough points and no exploration."""
+        window = context.get_discrete_state(self._stall_index).get_value().copy()
+        n = self._num_features
+        s_star = self._reference_port.Eval(context)
+        s = self._features_port.Eval(context)
+        at_rest = bool(np.array_equal(s_star, window[1 : 1 + n])) and math.isfinite(s_star.sum())
+        start = context.get_discrete_state(self._reexploration_index).GetAtIndex(0)
+        exploring = self._exploration.is_exploring(t) or (
+            self._reexploring_since(t, start) is not None
+        )
+        window[1 : 1 + n] = s_star
+        error = s - s_star
+        seen = error[np.isfinite(error)]
+        if not at_rest or stale or exploring or not seen.size or self._too_few_points(s):
+            window[0] = 0.0
+            return window, False
+        errors = window[1 + n :]  # newest first
+        errors[1:] = errors[:-1].copy()
+        errors[0] = math.sqrt(seen @ seen / seen.size)
+        window[0] = min(window[0] + 1.0, errors.size)
+        half = errors.size // 2
+        stalled = (
+            window[0] >= errors.size
+            and errors.mean() > self._reexploration.stall_error_px
+            and errors[:half].mean() > _STALL_PROGRESS * errors[half:].mean()
+        )
+        if stalled:
+            window[0] = 0.0  # a new window after this one
+        return window, bool(stalled)
+
+    def _inward_signs(self, context: Context) -> tuple[np.ndarray, np.ndarray]:
+        """The out-move directions of a re-exploration starting now, and the room they keep
+        (:func:`~drake_ibvs.control.exploration.inward_move_signs`)."""
+        J = self._jacobian_port.Eval(context).reshape(self._num_features, self._num_joints)
+        s = self._features_port.Eval(context)
+        return inward_move_signs(s, J, self._exploration.amplitude_rad, self._image_upper)
 
     def _too_few_points(self, s: np.ndarray) -> bool:
         """Fewer than ``min_points_per_camera`` points of ``s`` (4M,) seen in an image."""
@@ -487,17 +584,33 @@ class IbvsController(NoWitnessLeafSystem):
         start, count = context.get_discrete_state(self._reexploration_index).get_value()
         stale = self._fresh_port.HasValue(context) and self._fresh_port.Eval(context)[0] < 0.5
         reset = self._reset_requested(context, t)
-        if reset or (not stale and self._should_reexplore(context, t, start, count)):
+        stalled = False
+        if self._stall_samples:
+            window, stalled = self._stall_test(context, t, stale)
+            discrete_state.set_value(self._stall_index, window)
+        kind = None
+        if not (reset or stale):
+            kind = self._reexploration_due(context, t, start, count, stalled)
+        signs = np.ones(self._num_joints)
+        if kind == _AFTER_STALL and self._image_upper is not None:
+            signs, room = self._inward_signs(context)
+            if room.min() < 0.0:
+                kind = None  # the moves would take an LED out of view: better stay short
+        if reset or kind is not None:
             discrete_state.set_value(
                 self._reexploration_index, [t, count + (0.0 if reset else 1.0)]
             )
-            discrete_state.set_value(self._reexploring_index, [1.0])
-            discrete_state.set_value(self._command_index, self._exploration.command(0.0))
+            restart = reset or kind == _AFTER_STALL
+            flag = REEXPLORING_TO_RESTART if restart else REEXPLORING_TO_REFIT
+            discrete_state.set_value(self._reexploring_index, [flag])
+            discrete_state.set_value(self._signs_index, signs)
+            discrete_state.set_value(self._command_index, self._exploration.command(0.0) * signs)
             if self._guarded or self._fresh_port.HasValue(context):
                 discrete_state.set_value(self._status_index, self._cleared_status())
             return
         since = self._reexploring_since(t, start)
-        discrete_state.set_value(self._reexploring_index, [0.0 if since is None else 1.0])
+        if since is None:
+            discrete_state.set_value(self._reexploring_index, [0.0])
         if not (self._guarded or self._fresh_port.HasValue(context)):
             discrete_state.set_value(self._command_index, self._command(context, t, since))
             return
