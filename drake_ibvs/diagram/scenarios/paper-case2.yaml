@@ -67,6 +67,12 @@ exploration:
   reexplore_tracking_error_px: 25.0
   max_reexplorations: 2
   reexplore_interval_s: 2.0
+  # Not in the paper, with jacobian: broyden: also when s*(t) has reached the goal and the
+  # RMS of s - s* has averaged over 3 px (the convergence tolerance) for 3 s without falling:
+  # the arm stopped short along a direction the estimated J has wrong. J is then learnt
+  # again as at the start (benchmarks/README.md, "faults.py").
+  reexplore_stall_error_px: 3.0
+  reexplore_stall_time_s: 3.0
 estimator:
   forgetting: 0.95
   initial_covariance: 1.0e+6
