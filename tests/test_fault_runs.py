@@ -2,6 +2,7 @@
 status a run ends in."""
 
 import argparse
+import json
 import re
 
 import numpy as np
@@ -102,9 +103,7 @@ def test_a_goal_within_the_margin_the_servo_keeps_ends_held_at_the_joint_limit()
     # Joint 3's goal, 25.2 deg, lies 19.8 deg below its 45 deg limit: inside the arm's range
     # but not inside the 0.4 rad (22.9 deg) the servo keeps from it.
     controller = {"respect_joint_limits": True, "joint_limit_margin": 0.4}
-    run = simulate(
-        "paper-case1", overrides={**BROYDEN, "controller": controller}, duration=14.0
-    )
+    run = simulate("paper-case1", overrides={**BROYDEN, "controller": controller}, duration=14.0)
     assert run.status == "joint_limit", run.reason
     assert run.reason.startswith("joint 3 held at its limit from t = ")
     assert "within the 22.9 deg margin the servo keeps" in run.reason
@@ -145,21 +144,24 @@ def test_the_exact_jacobian_at_the_wrist_singularity_stays_bounded_and_ends_sing
     assert np.max(_joint_speeds(simulate("paper-case1", overrides=undamped, duration=15.0))) > 10
 
 
-def test_a_stall_short_of_the_goal_after_a_dropout_is_explored_away():
+def test_a_stall_short_of_the_goal_after_a_dropout_is_explored_away(tmp_path, capsys):
     """paper-case2 after the dropout of two LEDs: the arm stops short of the goal along the
     wrist (the estimated J is wrong there) with a few px of error. The stall test re-explores
-    and the run converges; without it the arm is still short at 35 s."""
-    dropout = [{"kind": "dropout", "count": 2, "duration": 1.0}]
-    runs = {}
-    for stall in (3.0, None):
-        overrides = {
-            **BROYDEN,
-            "faults": dropout,
-            "exploration": {"reexplore_stall_error_px": stall},
-        }
-        runs[stall] = simulate("paper-case2", overrides=overrides, duration=35.0)
-    assert runs[3.0].status == "converged" and not runs[3.0].fov_exit
-    assert runs[3.0].details["reexplorations"] >= 1
-    assert runs[3.0].final_joint_error_rad < 0.1
-    assert runs[None].status == "timeout" and runs[None].details["reexplorations"] == 0
-    assert runs[None].final_joint_error_rad > 0.2
+    and the run converges, and says so; without it the arm is still short at 35 s."""
+    parser = argparse.ArgumentParser()
+    simulate_command.add_arguments(parser)
+    summary_path = tmp_path / "summary.json"
+    argv = ["paper-case2", "--jacobian", "broyden", "--drop-features", "2", "--duration", "35"]
+    assert simulate_command.run(parser.parse_args([*argv, "--json", str(summary_path)])) == 0
+    message = capsys.readouterr().err  # the run's one-line account
+    assert re.search(r"converged: .*\(\d after a stall short of the goal\)", message), message
+    summary = json.loads(summary_path.read_text())
+    assert not summary["fov_exit"] and summary["final_joint_error_rad"] < 0.1
+    overrides = {
+        **BROYDEN,
+        "faults": [{"kind": "dropout", "count": 2, "duration": 1.0}],
+        "exploration": {"reexplore_stall_error_px": None},
+    }
+    without = simulate("paper-case2", overrides=overrides, duration=35.0)
+    assert without.status == "timeout" and without.details["stall_reexplorations"] == 0
+    assert without.final_joint_error_rad > 0.2

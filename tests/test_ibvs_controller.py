@@ -308,6 +308,7 @@ def test_tracking_loss_runs_the_exploration_again_with_its_flag():
     later = end + policy.min_interval_s + schedule.duration + policy.min_interval_s
     _, flag = step(later, 26.0)
     assert flag == 0.0 and controller.reexploration_count(ctx) == 2
+    assert controller.stall_reexploration_count(ctx) == 0  # lost tracks, not stalls
 
 
 def _stall_controller(**policy):
@@ -337,6 +338,7 @@ def test_a_stall_at_a_standing_reference_runs_the_exploration_again():
         flags = [_stall_step(controller, ctx, t0 + k * T, S0, error_px) for k in range(15)]
         # 10 samples fill the 1 s window; the 11th update starts the moves.
         assert (controller.reexploration_count(ctx) == 1) is expected
+        assert controller.stall_reexploration_count(ctx) == controller.reexploration_count(ctx)
         if expected:
             # ... flagged so that the estimator learns J again as the run began.
             assert flags[:10] == [0.0] * 10 and flags[10:] == [REEXPLORING_TO_RESTART] * 5

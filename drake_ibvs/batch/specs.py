@@ -56,6 +56,7 @@ DETAILS = (
     "final_tool_rotation_error_deg",
     "final_q",
     "reexplorations",
+    "stall_reexplorations",
 )
 #: Fault injection for the crash tests: ``TASK:CONTROLLER:PIDFILE`` makes that run write its
 #: process id to PIDFILE and wait there (to be killed or interrupted) instead of simulating.

@@ -205,6 +205,8 @@ def _run(args: argparse.Namespace) -> int:
         status += " (a feature left the image)"
     if d.get("reexplorations"):
         status += f", after {d['reexplorations']} re-exploration(s)"
+        if d.get("stall_reexplorations"):
+            status += f" ({d['stall_reexplorations']} after a stall short of the goal)"
     print(
         f"{d.get('scenario')} [{d.get('reference')}, {d.get('jacobian')} J, "
         f"{d.get('features')}]: {status} "

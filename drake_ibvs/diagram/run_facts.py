@@ -57,6 +57,7 @@ def run_details(
     """Facts about the run beyond the summary (JSON-ready)."""
     sc = handles.scenario
     planner_context = handles.planner.GetMyContextFromRoot(context)
+    controller_context = handles.controller.GetMyContextFromRoot(context)
     plan = handles.planner.get_plan(planner_context)
     trajectory = handles.planner.get_trajectory(planner_context)
     if converged:
@@ -83,9 +84,8 @@ def run_details(
         "fov_exit_time_s": monitor.fov_exit_time,
         "servo_start_s": handles.planner.get_plan_start_time(planner_context),
         "exploration_views": int(len(handles.planner.get_exploration_views(planner_context))),
-        "reexplorations": handles.controller.reexploration_count(
-            handles.controller.GetMyContextFromRoot(context)
-        ),
+        "reexplorations": handles.controller.reexploration_count(controller_context),
+        "stall_reexplorations": handles.controller.stall_reexploration_count(controller_context),
     }
     # The tool pose reached (ground truth, for analysis): an arm has several joint vectors for
     # one gripper pose, so final_joint_error_rad alone can miss a reached goal.

@@ -284,8 +284,9 @@ class IbvsController(NoWitnessLeafSystem):
         self._reset_port = self.DeclareVectorInputPort("reset", 1)
         self._q_port = self.DeclareVectorInputPort("joint_positions", self._num_joints)
         self._command_index = self.DeclareDiscreteState(self._num_joints)
-        # [start time of the running re-exploration (NaN: none yet), how many so far]
-        self._reexploration_index = self.DeclareDiscreteState(np.array([np.nan, 0.0]))
+        # [start time of the running re-exploration (NaN: none yet), how many so far, how many
+        # of those after a stall]
+        self._reexploration_index = self.DeclareDiscreteState(np.array([np.nan, 0.0, 0.0]))
         self._reexploring_index = self.DeclareDiscreteState(1)
         # The direction (+1 or -1) of each joint's out move in the running re-exploration.
         self._signs_index = self.DeclareDiscreteState(np.ones(self._num_joints))
@@ -368,6 +369,10 @@ class IbvsController(NoWitnessLeafSystem):
         """How many re-explorations have started in ``context`` (after lost tracks and after
         stalls; not those of a ``reset``)."""
         return int(context.get_discrete_state(self._reexploration_index).GetAtIndex(1))
+
+    def stall_reexploration_count(self, context: Context) -> int:
+        """How many of :meth:`reexploration_count` a stall started."""
+        return int(context.get_discrete_state(self._reexploration_index).GetAtIndex(2))
 
     def waiting(self, context: Context) -> int:
         """Why the arm is stopped in ``context``: 0 (not), ``WAITING_FOR_POINTS`` or
@@ -581,7 +586,7 @@ class IbvsController(NoWitnessLeafSystem):
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         t = context.get_time()
-        start, count = context.get_discrete_state(self._reexploration_index).get_value()
+        start, count, stalls = context.get_discrete_state(self._reexploration_index).get_value()
         stale = self._fresh_port.HasValue(context) and self._fresh_port.Eval(context)[0] < 0.5
         reset = self._reset_requested(context, t)
         stalled = False
@@ -597,9 +602,9 @@ class IbvsController(NoWitnessLeafSystem):
             if room.min() < 0.0:
                 kind = None  # the moves would take an LED out of view: better stay short
         if reset or kind is not None:
-            discrete_state.set_value(
-                self._reexploration_index, [t, count + (0.0 if reset else 1.0)]
-            )
+            counted = 0.0 if reset else 1.0
+            stalls += 1.0 if kind == _AFTER_STALL else 0.0
+            discrete_state.set_value(self._reexploration_index, [t, count + counted, stalls])
             restart = reset or kind == _AFTER_STALL
             flag = REEXPLORING_TO_RESTART if restart else REEXPLORING_TO_REFIT
             discrete_state.set_value(self._reexploring_index, [flag])
