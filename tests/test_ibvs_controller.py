@@ -311,12 +311,18 @@ def test_tracking_loss_runs_the_exploration_again_with_its_flag():
     assert controller.stall_reexploration_count(ctx) == 0  # lost tracks, not stalls
 
 
-def _stall_controller(**policy):
+def _stall_controller(jacobian=None, image_sizes=None, **policy):
     schedule = ExplorationSchedule(0.1, T, N)
     policy = Reexploration(**{"tracking_error_px": 25.0, "stall_error_px": 3.0, **policy})
-    controller = _plain(max_joint_velocity=None, exploration=schedule, reexploration=policy)
+    controller = _plain(
+        max_joint_velocity=None,
+        exploration=schedule,
+        reexploration=policy,
+        image_sizes=image_sizes,
+    )
     ctx = controller.CreateDefaultContext()
-    controller.GetInputPort("jacobian").FixValue(ctx, true_jacobian(3).ravel())
+    J = true_jacobian(3) if jacobian is None else jacobian
+    controller.GetInputPort("jacobian").FixValue(ctx, J.ravel())
     controller.GetInputPort("reference_rate").FixValue(ctx, np.zeros(4 * M))
     return controller, ctx, schedule
 
@@ -388,17 +394,9 @@ def test_inward_move_signs_turn_each_move_away_from_the_nearest_border():
 
 
 def _stall_with_image_sizes(s_star: np.ndarray, J: np.ndarray):
-    schedule = ExplorationSchedule(0.1, T, N)
-    policy = Reexploration(tracking_error_px=25.0, stall_error_px=3.0, stall_time_s=0.5)
-    controller = _plain(
-        max_joint_velocity=None,
-        exploration=schedule,
-        reexploration=policy,
-        image_sizes=((300, 300), (300, 300)),
+    controller, ctx, schedule = _stall_controller(
+        J, image_sizes=((300, 300), (300, 300)), stall_time_s=0.5
     )
-    ctx = controller.CreateDefaultContext()
-    controller.GetInputPort("jacobian").FixValue(ctx, J.ravel())
-    controller.GetInputPort("reference_rate").FixValue(ctx, np.zeros(4 * M))
     t0 = schedule.duration + T
     for k in range(6):
         _stall_step(controller, ctx, t0 + k * T, s_star, 4.0)

@@ -305,14 +305,19 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
         seen = ds[np.isfinite(ds)]
         return bool(seen.size) and math.sqrt(seen @ seen / seen.size) < self._min_image_step
 
-    def _start_over(self, memory: np.ndarray, discrete_state: DiscreteValues) -> None:
-        """J = ``initial_jacobian``, learnt again from this sample as the run began."""
+    def _start_fit(self, memory: np.ndarray, fit_steps: int) -> None:
+        """P = p I, and from this sample on the next ``fit_steps`` updates fit J by least
+        squares (0: the method's own updates)."""
         layout = self._memory
-        discrete_state.set_value(self._J_index, self._J0)
         memory[layout.P] = self._initial_P
         memory[layout.fitted] = 0.0
-        memory[layout.fit_steps] = self._initial_fit_steps
+        memory[layout.fit_steps] = fit_steps
         memory[layout.have_prev] = 0.0
+
+    def _start_over(self, memory: np.ndarray, discrete_state: DiscreteValues) -> None:
+        """J = ``initial_jacobian``, learnt again from this sample as the run began."""
+        discrete_state.set_value(self._J_index, self._J0)
+        self._start_fit(memory, self._initial_fit_steps)
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         layout = self._memory
@@ -333,11 +338,8 @@ class BroydenJacobianEstimator(NoWitnessLeafSystem):
                 # This sample starts the new moves (module docstring).
                 if reexploring > REEXPLORING_TO_RESTART - 0.5:
                     self._start_over(memory, discrete_state)
-                else:  # a fresh fit
-                    memory[layout.P] = self._initial_P
-                    memory[layout.fitted] = 0.0
-                    memory[layout.fit_steps] = self._refit_steps
-                    memory[layout.have_prev] = 0.0
+                else:
+                    self._start_fit(memory, self._refit_steps)
             memory[layout.reexploring] = reexploring
         if self._reset_port.HasValue(context) and self._reset_port.Eval(context)[0] > 0.5:
             self._start_over(memory, discrete_state)  # throw J away (module docstring)

@@ -79,6 +79,7 @@ from collections.abc import Sequence
 import numpy as np
 from pydrake.systems.framework import Context, DiscreteValues
 
+from drake_ibvs.analysis.metrics import image_error_rms
 from drake_ibvs.control.exploration import (
     REEXPLORING_TO_REFIT,
     REEXPLORING_TO_RESTART,
@@ -451,9 +452,7 @@ class IbvsController(NoWitnessLeafSystem):
             return _AFTER_STALL
         if policy.tracking_error_px is None:
             return None
-        error = s - self._reference_port.Eval(context)
-        seen = error[np.isfinite(error)]
-        lost = bool(seen.size) and math.sqrt(seen @ seen / seen.size) > policy.tracking_error_px
+        lost = image_error_rms(s, self._reference_port.Eval(context)) > policy.tracking_error_px
         return _AFTER_LOSS if lost else None
 
     def _stall_test(self, context: Context, t: float, stale: bool) -> tuple[np.ndarray, bool]:
@@ -470,14 +469,13 @@ class IbvsController(NoWitnessLeafSystem):
             self._reexploring_since(t, start) is not None
         )
         window[1 : 1 + n] = s_star
-        error = s - s_star
-        seen = error[np.isfinite(error)]
-        if not at_rest or stale or exploring or not seen.size or self._too_few_points(s):
+        error = image_error_rms(s, s_star)  # NaN when no point is seen
+        if not at_rest or stale or exploring or math.isnan(error) or self._too_few_points(s):
             window[0] = 0.0
             return window, False
         errors = window[1 + n :]  # newest first
         errors[1:] = errors[:-1].copy()
-        errors[0] = math.sqrt(seen @ seen / seen.size)
+        errors[0] = error
         window[0] = min(window[0] + 1.0, errors.size)
         half = errors.size // 2
         stalled = (
