@@ -253,6 +253,61 @@ def test_batched_levenberg_marquardt_solves_each_problem_and_leaves_solved_ones_
     assert min(calls) < len(starts)  # finished starts drop out of the batch
 
 
+def _bundle_problem(num_points: int, rng: np.random.Generator):
+    """A bundle problem of two poses and `num_points` points, and three starts near its
+    exact solution."""
+    problem = bundle._Problem(
+        np.eye(3) + 0.1 * rng.normal(size=(3, 3)), np.array([1.0, 0.1, 0.0]),
+        np.zeros((2, 2, num_points, 2)), 3.0,
+    )  # fmt: skip
+    K = np.array([[300.0, 2.0, 150.0], [0.0, 310.0, 140.0], [0.0, 0.0, 1.0]])
+    truth = problem.pack(
+        K, 1e-3 * rng.normal(size=3), 0.5 * rng.normal(size=(1, 3)),
+        0.1 * rng.normal(size=(1, 3)), 0.1 * rng.normal(size=(num_points, 3)) + [0, 0, 1.0],
+    )  # fmt: skip
+    pixels = problem.evaluate(truth, False)[: problem.images.size]
+    problem.images = pixels.reshape(problem.images.shape) + 0.3 * rng.normal(
+        size=problem.images.shape
+    )
+    starts = truth + 1e-3 * np.abs(truth) * rng.normal(size=(3, len(truth)))
+    return problem, starts
+
+
+def test_point_blocks_assemble_the_dense_jacobian_and_solve_the_same_step() -> None:
+    from drake_ibvs.geometry.batched_lm import _block_step, _dense_step
+
+    problem, starts = _bundle_problem(12, np.random.default_rng(1))
+    residuals, blocks = problem.evaluate_blocks(starts, True)
+    dense = problem.evaluate_batch(starts, True)[1]
+    np.testing.assert_array_equal(blocks.dense(), dense)
+    # every pixel row of a point has its three columns, and no other point's
+    point_columns = dense[:, : problem.images.size, 14:].reshape(3, -1, 12, 3)
+    assert np.count_nonzero(np.abs(point_columns).sum(axis=-1), axis=-1).max() == 1
+    damping = np.array([1e-3, 1.0, 1e3])
+    np.testing.assert_allclose(
+        _block_step(blocks, residuals, damping),
+        _dense_step(dense, residuals, damping),
+        rtol=1e-7,
+        atol=1e-9 * np.abs(starts).max(),
+    )
+
+
+def test_levenberg_marquardt_by_point_blocks_reaches_the_dense_solution(monkeypatch) -> None:
+    from drake_ibvs.geometry import batched_lm
+
+    problem, starts = _bundle_problem(30, np.random.default_rng(2))
+    by_blocks = batched_lm.batched_levenberg_marquardt(problem.evaluate_blocks, starts, 50)
+    dense = batched_lm.batched_levenberg_marquardt(problem.evaluate_batch, starts, 50)
+    monkeypatch.setattr(batched_lm, "BLOCK_SOLVE_MIN_WORK", np.inf)  # blocks, solved dense
+    assembled = batched_lm.batched_levenberg_marquardt(problem.evaluate_blocks, starts, 50)
+    for x, cost in (by_blocks, assembled):
+        np.testing.assert_allclose(cost, dense[1], rtol=1e-9)
+        np.testing.assert_allclose(x, dense[0], rtol=1e-6, atol=1e-9)
+    start_cost = np.sum(problem.evaluate_batch(starts, False) ** 2, axis=1)
+    assert np.all(dense[1] < 0.8 * start_cost)  # all three at one optimum
+    assert np.ptp(dense[1]) < 1e-3 * dense[1].min()
+
+
 def test_plane_search_whitens_the_thin_projective_point_cloud() -> None:
     """In F's projective frame the gripper is a pancake; the search frame makes it round."""
     from drake_ibvs.geometry.plane_search import _whitening_frame

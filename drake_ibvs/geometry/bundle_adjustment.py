@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from drake_ibvs.geometry.batched_lm import batched_levenberg_marquardt
+from drake_ibvs.geometry.batched_lm import PointBlockJacobian, batched_levenberg_marquardt
 from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 from drake_ibvs.geometry.triangulation import orient_by_first_camera
 
@@ -158,6 +158,9 @@ class _Problem:
         )
         self._prior_u = (directions[..., self._prior_rows], directions[..., self._prior_cols])
         self._prior_columns = np.r_[self._k_cols, 0, 1, 2]
+        # the pixel rows of each point: (pose, camera, coordinate) of the (J, 2, M, 2) layout
+        pixel_index = np.arange(images.size).reshape(images.shape)
+        self._point_rows = np.moveaxis(pixel_index, 2, 0).reshape(self.num_points, -1)
 
     def _prior(self, cameras: np.ndarray, with_jacobian: bool):
         """Prior residuals `(C, T)` of the `(C, 2, 3, 3)` camera parts (and `(C, T, 8)`).
@@ -251,6 +254,15 @@ class _Problem:
 
     def evaluate_batch(self, x: np.ndarray, with_jacobian: bool):
         """:meth:`evaluate` for `(C, N)` parameter vectors at once: `(C, R)`, `(C, R, N)`."""
+        if not with_jacobian:
+            return self.evaluate_blocks(x, False)
+        residuals, jacobian = self.evaluate_blocks(x, True)
+        return residuals, jacobian.dense()
+
+    def evaluate_blocks(self, x: np.ndarray, with_jacobian: bool):
+        """:meth:`evaluate_batch` with the Jacobian by blocks, a
+        :class:`~drake_ibvs.geometry.batched_lm.PointBlockJacobian` (each gripper point's
+        three coordinates enter only its own 4 J pixel residuals)."""
         C, M, J = len(x), self.num_points, self.num_poses
         K = np.zeros((C, 3, 3))
         K[:, 2, 2] = 1.0
@@ -282,12 +294,12 @@ class _Problem:
         d_uv = np.zeros((C, J, 2, M, 2, 3))  # d(uv)/dw
         d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
         d_uv[..., 2] = -uv / w[..., 2:]
-        num_prior = self.num_prior
-        full_jacobian = np.zeros((C, residuals.shape[1], self.num_params))
+        num_prior, num_shared = self.num_prior, 8 + 6 * (J - 1)
+        shared = np.zeros((C, residuals.shape[1], num_shared))
         if num_prior:
-            full_jacobian[:, -num_prior:, :8] = d_prior
-        pixel_rows = full_jacobian.shape[1] - num_prior
-        jacobian = full_jacobian[:, :pixel_rows].reshape(C, J, 2, M, 2, self.num_params)
+            shared[:, -num_prior:, :8] = d_prior
+        pixel_rows = shared.shape[1] - num_prior
+        jacobian = shared[:, :pixel_rows].reshape(C, J, 2, M, 2, num_shared)
         through = d_uv @ self._sources[:, None]  # (C, J, 2, M, 2, 3)
         jacobian[..., :5] = through[..., rows] * Z[:, :, None, :, None][..., cols]
         jacobian[:, :, 1, :, :, 5:8] = (d_uv[:, :, 1] @ self.e2)[..., None] * Z[:, :, :, None]
@@ -295,16 +307,12 @@ class _Problem:
         if J > 1:
             dZ_dr = np.einsum("cjkab,cmb->cjmak", derivatives, points)  # (C, J-1, M, 3, 3)
             pose_block = np.concatenate([d_Z[:, 1:] @ dZ_dr[:, :, None], d_Z[:, 1:]], axis=-1)
-            pose_columns = jacobian[:, 1:, ..., 8 : 8 + 6 * (J - 1)].reshape(
-                C, J - 1, 2, M, 2, J - 1, 6
-            )
+            pose_columns = jacobian[:, 1:, ..., 8:].reshape(C, J - 1, 2, M, 2, J - 1, 6)
             pose_index = np.arange(J - 1)
             pose_columns[:, pose_index, :, :, :, pose_index] = np.moveaxis(pose_block, 1, 0)
-        point_block = np.moveaxis(d_Z @ rotations[:, :, None, None], 3, 0)  # (M, C, J, 2, 2, 3)
-        point_columns = jacobian[..., 8 + 6 * (J - 1) :].reshape(C, J, 2, M, 2, M, 3)
-        point_index = np.arange(M)
-        point_columns[:, :, :, point_index, :, point_index] = point_block
-        return residuals, full_jacobian
+        point_block = d_Z @ rotations[:, :, None, None]  # (C, J, 2, M, 2, 3)
+        point_block = np.moveaxis(point_block, 3, 1).reshape(C, M, 4 * J, 3)
+        return residuals, PointBlockJacobian(shared, point_block, self._point_rows)
 
 
 def _invariant_conics(linear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -467,7 +475,7 @@ def _fit_batch(
 ) -> list[EuclideanModel]:
     """Models adjusted from `(C, N)` parameter vectors by batched Levenberg-Marquardt."""
     x, cost = batched_levenberg_marquardt(
-        problem.evaluate_batch, x, iterations, tolerance=FIT_TOLERANCE, prune_ratio=prune_ratio
+        problem.evaluate_blocks, x, iterations, tolerance=FIT_TOLERANCE, prune_ratio=prune_ratio
     )
     models = [_model(problem, p) for p, c in zip(x, cost, strict=True) if np.isfinite(c)]
     return sorted(models, key=lambda model: model.rms_px)
@@ -503,7 +511,7 @@ def refit_without_priors(
     """`model` adjusted further on the pixels alone: the model and its `(N,)` parameters."""
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
     x, _ = batched_levenberg_marquardt(
-        problem.evaluate_batch, model_parameters(model)[None], iterations, tolerance=1e-12
+        problem.evaluate_blocks, model_parameters(model)[None], iterations, tolerance=1e-12
     )
     return _model(problem, x[0]), x[0]
 
@@ -579,7 +587,7 @@ def screen_candidates(
     starts = _starts(problem, poses, images, planes, scene_points)
     if not len(starts):
         return []
-    x, cost = batched_levenberg_marquardt(problem.evaluate_batch, starts, screen_iterations)
+    x, cost = batched_levenberg_marquardt(problem.evaluate_blocks, starts, screen_iterations)
     order = [index for index in np.argsort(cost) if np.isfinite(cost[index])]
     admissible: list[int] = []
     for index in order:  # the best `keep` admissible fits, then the best of the others
