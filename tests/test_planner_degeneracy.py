@@ -102,44 +102,18 @@ def test_coordinates_beyond_any_image_are_refused() -> None:
         plan_trajectory(**arguments)
 
 
-def _kabsch(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rigid motion (R, t) with b ~ a R^T + t of `(M, 3)` point sets."""
-    ca, cb = a.mean(axis=0), b.mean(axis=0)
-    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
-    R = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
-    return R, cb - R @ ca
-
-
-def with_gripper(task: PlanningTask, points: np.ndarray) -> PlanningTask:
-    """`task` with the `(M, 3)` world `points` as its gripper, moved as the old one is."""
-    goal = points @ task.rotation.T + task.translation
-    extra = np.zeros((len(task.points_extra), len(points), 3))
-    for k, old in enumerate(task.points_extra):
-        R, t = _kabsch(task.points_initial, old)
-        extra[k] = points @ R.T + t
-    rig = task.rig
-    return replace(
-        task,
-        points_initial=points,
-        points_goal=goal,
-        points_extra=extra,
-        initial=rig.project(points),
-        goal=rig.project(goal),
-        extra_poses=np.moveaxis(rig.project(extra), 0, 1) if len(extra) else extra[:, :0],
-    )
-
-
 def test_many_gripper_points_plan_every_point_from_a_spread_subset() -> None:
     base = random_task(np.random.default_rng(4))
     rng = np.random.default_rng(4)
-    points = base.points_initial.mean(axis=0) + rng.uniform(-0.05, 0.05, size=(40, 3))
+    count = MAX_MOTION_POINTS + 20
+    points = base.points_initial.mean(axis=0) + rng.uniform(-0.05, 0.05, size=(count, 3))
     points[:5] = base.points_initial
-    task = with_gripper(base, points)
+    task = base.with_gripper(points)
     subset = _spread_subset(np.stack([task.initial, task.goal]), 3, MAX_MOTION_POINTS)
     assert len(set(subset)) == MAX_MOTION_POINTS and 3 in subset
     assert np.all(np.diff(subset) > 0)
     result = plan_trajectory(**task.plan_arguments())
-    assert result.views.shape == (7, 2, 40, 2)
+    assert result.views.shape == (7, 2, count, 2)
     np.testing.assert_allclose(result.views, task.true_views(6), atol=1e-6)
 
 
@@ -151,7 +125,7 @@ def _flattened(task: PlanningTask, height: float, seed: int) -> PlanningTask:
     normal = np.linalg.svd(points - centre)[2][2]
     offsets = np.random.default_rng(seed).uniform(-height, height, len(points))
     flat = points - np.outer((points - centre) @ normal, normal) + np.outer(offsets, normal)
-    return with_gripper(task, flat)
+    return task.with_gripper(flat)
 
 
 def _cli_status(tmp_path, capsys, document: dict) -> tuple[int, dict | None, str]:
@@ -247,7 +221,7 @@ def test_epipole_inside_the_gripper_image_gets_a_warning(tmp_path, capsys) -> No
     rng = np.random.default_rng(6)
     task = random_task(rng, rig=_forward_rig(), translation_mm=(40.0, 80.0), num_calibration=40)
     # put the gripper around the optical axis, where the epipoles are
-    task = with_gripper(task, 2.0 * (task.points_initial - task.points_initial.mean(axis=0)))
+    task = task.with_gripper(2.0 * (task.points_initial - task.points_initial.mean(axis=0)))
     result = plan_trajectory(**task.plan_arguments(0.05, np.random.default_rng(6)))
     assert any("epipole" in warning for warning in result.warnings)
     document = task.to_plan_input(0.05, np.random.default_rng(6), rounding=False)

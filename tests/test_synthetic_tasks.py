@@ -380,3 +380,24 @@ def test_turntable_bad_arguments_raise_the_project_error() -> None:
         turntable_task(np.random.default_rng(0), num_points=4)
     with pytest.raises(DrakeIbvsError, match="rotation_deg"):
         turntable_task(np.random.default_rng(0), rotation_deg=(30.0, 20.0))
+
+
+def test_another_gripper_makes_the_same_motions() -> None:
+    task = random_task(np.random.default_rng(5), num_extra_poses=2)
+    same = task.with_gripper(task.points_initial)
+    for name in ("initial", "goal", "extra_poses", "points_goal", "points_extra"):
+        np.testing.assert_allclose(getattr(same, name), getattr(task, name), atol=1e-9)
+    points = task.points_initial.mean(axis=0) + np.random.default_rng(6).uniform(
+        -0.05, 0.05, (30, 3)
+    )
+    bigger = task.with_gripper(points)
+    assert bigger.initial.shape == (2, 30, 2) and bigger.extra_poses.shape == (2, 2, 30, 2)
+    # the moved gripper keeps its shape: the same distances in every pose
+    for moved in (bigger.points_goal, *bigger.points_extra):
+        np.testing.assert_allclose(
+            np.linalg.norm(moved - moved[0], axis=1),
+            np.linalg.norm(points - points[0], axis=1),
+            atol=1e-12,
+        )
+    with pytest.raises(DrakeIbvsError, match=r"\(M, 3\)"):
+        task.with_gripper(points[:4])

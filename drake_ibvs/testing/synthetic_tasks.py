@@ -389,6 +389,27 @@ class PlanningTask:
             self, points_extra=self.points_extra[:count], extra_poses=self.extra_poses[:count]
         )
 
+    def with_gripper(self, points: np.ndarray) -> PlanningTask:
+        """The same rig and motions carrying the `(M, 3)` world `points` as the gripper (a
+        gripper of another shape or size, moved to the goal and to every extra pose)."""
+        points = np.asarray(points, dtype=float)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 5:
+            raise DrakeIbvsError(f"points must be (M, 3) with M >= 5, got {points.shape}")
+        goal = points @ self.rotation.T + self.translation
+        extra = np.zeros((len(self.points_extra), len(points), 3))
+        for k, old in enumerate(self.points_extra):
+            R, t = _rigid_motion(self.points_initial, old)
+            extra[k] = points @ R.T + t
+        return replace(
+            self,
+            points_initial=points,
+            points_goal=goal,
+            points_extra=extra,
+            initial=self.rig.project(points),
+            goal=self.rig.project(goal),
+            extra_poses=np.moveaxis(self.rig.project(extra), 0, 1) if len(extra) else extra[:, :0],
+        )
+
     def true_points(self, views: int = 6, mode: TruthMode = "knot") -> np.ndarray:
         """(views+1, M, 3) 3-D gripper points of the ground-truth virtual grippers k = 0..n.
 
@@ -533,6 +554,14 @@ def coplanarity_heights_of_quads(quads: np.ndarray) -> np.ndarray:
 def default_min_height_ratio(num_points: int) -> float:
     """0.1 for M <= 6; 0.1 (6/M)^4 beyond, where 10 % is geometrically out of reach."""
     return 0.1 * min(1.0, (6.0 / num_points) ** 4)
+
+
+def _rigid_motion(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rigid motion (R, t) with b ~ a R^T + t of `(M, 3)` point sets (Kabsch)."""
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
+    R = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    return R, cb - R @ ca
 
 
 def _gripper_shape(
