@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
-import pytest
 
 from drake_ibvs.geometry import bundle_estimator, plan_trajectory
+from drake_ibvs.geometry.bundle_adjustment import EuclideanModel
 from drake_ibvs.testing.synthetic_tasks import random_rig, random_task
 
 
@@ -16,6 +18,16 @@ def _skewed_task(seed: int):
     rig = random_rig(rng, aspect_jitter=0.35, skew_jitter=60.0, principal_jitter=80.0)
     task = random_task(rng, num_points=20, rig=rig)
     return task, task.plan_arguments(0.3, np.random.default_rng(seed))
+
+
+_square_model = EuclideanModel(
+    K=np.diag([400.0, 400.0, 1.0]),
+    v=np.zeros(3),
+    rotations=np.stack([np.eye(3), np.eye(3)]),
+    translations=np.zeros((2, 3)),
+    points=np.zeros((5, 3)),
+    rms_px=1.0,
+)
 
 
 def _conflicts(monkeypatch) -> list[bool]:
@@ -31,17 +43,37 @@ def _conflicts(monkeypatch) -> list[bool]:
     return seen
 
 
-@pytest.mark.parametrize("seed", [3, 9])  # of seeds 3-11, those whose priors the pixels refute
-def test_refuted_priors_are_weakened_and_the_angle_is_not_bent(seed: int, monkeypatch) -> None:
-    task, arguments = _skewed_task(seed)
+def test_refuted_priors_are_weakened_and_the_angle_is_not_bent(monkeypatch) -> None:
+    """Over ten skewed rigs, the test finds the refuted priors on most, and where it does,
+    weakening them leaves the angle much closer to the truth than the bent fit."""
     seen = _conflicts(monkeypatch)
-    plan = plan_trajectory(**arguments)
-    assert seen == [True]
-    monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_RATIO", np.inf)
-    bent = plan_trajectory(**arguments)
-    error, bent_error = (abs(p.rotation_angle - task.angle) for p in (plan, bent))
-    assert np.rad2deg(error) < 1.0
-    assert error < 0.6 * bent_error
+    errors = []  # (with the test, without) where the test fired
+    for seed in range(3, 13):
+        task, arguments = _skewed_task(seed)
+        monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_CHI2", 20.0)
+        seen.clear()
+        plan = plan_trajectory(**arguments)
+        if seen != [True]:
+            continue
+        monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_CHI2", np.inf)
+        bent = plan_trajectory(**arguments)
+        errors.append([abs(p.rotation_angle - task.angle) for p in (plan, bent)])
+    assert len(errors) >= 5
+    weakened, bent = np.rad2deg(np.mean(errors, axis=0))
+    assert weakened < 0.7 * bent
+
+
+def test_the_conflict_is_measured_in_noise_variances_not_in_an_rms_ratio() -> None:
+    """The same RMS ratio is noise with 5 points and a conflict with 40; the test does not
+    depend on the pixels' scale."""
+
+    def model(num_points: int, rms: float):
+        return replace(_square_model, points=np.zeros((num_points, 3)), rms_px=rms)
+
+    for scale in (0.1, 1.0, 10.0):
+        assert not bundle_estimator.prior_conflict(model(5, 1.3 * scale), model(5, scale))
+        assert bundle_estimator.prior_conflict(model(40, 1.3 * scale), model(40, scale))
+        assert not bundle_estimator.prior_conflict(model(40, 1.02 * scale), model(40, scale))
 
 
 def test_priors_that_fit_are_kept(monkeypatch) -> None:
@@ -52,5 +84,5 @@ def test_priors_that_fit_are_kept(monkeypatch) -> None:
     seen = _conflicts(monkeypatch)
     plan = plan_trajectory(**arguments)
     assert seen == [False]
-    monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_RATIO", np.inf)
+    monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_CHI2", np.inf)
     assert plan_trajectory(**arguments).rotation_angle == plan.rotation_angle

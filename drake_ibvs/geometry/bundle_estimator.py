@@ -80,14 +80,18 @@ FRAME_PRIOR: dict[str, tuple[float, float] | None] = {"two_poses": (5.0, 1.0), "
 PRIOR_INFORMATION_RATIO = 1.1
 #: Levenberg-Marquardt steps of the pixel-only refit.
 FREE_ITERATIONS = 200
-#: The priors contradict the pixels when the fit with them has an RMS pixel residual above
-#: this multiple of the pixel-only refit's (:func:`prior_conflict`): cameras that are not
-#: square-pixel cameras aimed at the points (a real rig's K may have a skew, an aspect far
-#: from 1 and its principal point off the image) cannot be bent onto the priors' model
-#: without bending the motion. The fit is then redone with the priors' weights times
+#: The priors contradict the pixels when refining their fit on the pixels alone lowers the
+#: pixel cost by more than this many noise variances (:func:`prior_conflict`): cameras that
+#: are not square-pixel cameras aimed at the points (a real rig's K may have a skew, an
+#: aspect far from 1 and its principal point off the image) cannot be bent onto the priors'
+#: model without bending the motion. Priors that hold cost the pixels about one variance per
+#: direction they fix (ten terms); the noise variance is the refit's own, so the test does
+#: not depend on the image noise or on the number of points, where a ratio of the RMS
+#: would (with 40 points, an RMS 1.4 times that of the refit is a cost ~150 variances
+#: higher). The fit is then redone with the priors' weights times
 #: :data:`CONFLICT_PRIOR_SCALE`: weak enough that the pixels decide, still strong enough to
 #: choose along the directions the pixels leave free.
-PRIOR_CONFLICT_RATIO = 1.5
+PRIOR_CONFLICT_CHI2 = 20.0
 CONFLICT_PRIOR_SCALE = 0.1
 
 
@@ -233,8 +237,15 @@ def _adjust(
 
 def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
     """True if the priors' fit `model` explains the pixels much worse than `free`, the same
-    fit refined on the pixels alone (:data:`PRIOR_CONFLICT_RATIO`, with the noise floor)."""
-    return model.rms_px > PRIOR_CONFLICT_RATIO * free.rms_px + POOR_FIT_FLOOR_PX
+    fit refined on the pixels alone: a cost drop above :data:`PRIOR_CONFLICT_CHI2` times the
+    noise variance that `free` leaves (its residual sum over its degrees of freedom)."""
+    num_poses, num_points = len(model.rotations), len(model.points)
+    residuals = 4 * num_poses * num_points  # two cameras, two coordinates
+    freedom = residuals - (8 + 6 * (num_poses - 1) + 3 * num_points)
+    if freedom <= 0:
+        return False
+    drop = (model.rms_px**2 - free.rms_px**2) * freedom  # over the variance, times its rms^2
+    return bool(drop > PRIOR_CONFLICT_CHI2 * free.rms_px**2 + POOR_FIT_FLOOR_PX)
 
 
 def estimate_bundle(

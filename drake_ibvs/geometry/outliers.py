@@ -24,17 +24,18 @@ from drake_ibvs.geometry.reconstruction import Reconstruction
 
 #: A point is inconsistent when its residual exceeds this many noise standard deviations.
 OUTLIER_SIGMAS = 8.0
-#: The test needs this many gripper points: the DLT's sample takes 5 (H's 15 degrees of
+#: The test needs this many gripper points: the DLT takes 5 (H's 15 degrees of
 #: freedom), and with few more every point is in most samples.
 MIN_POINTS = 8
 #: If more than this fraction of the points are inconsistent, the pixels do not fit the
 #: model (a lens distortion, a non-rigid gripper), and no point is singled out.
 MAX_OUTLIER_FRACTION = 0.25
 #: Random samples of :data:`SAMPLE_SIZE` points; the generator is seeded, so a plan is
-#: reproducible. 100 samples of 5 all miss the points of a gripper with 25 % inconsistent
-#: ones with probability (1 - 0.75^5)^100 ~ 2e-12.
+#: reproducible. Five points are the DLT's minimum, which fits any five exactly and leaves
+#: the others at the mercy of the noise; six overdetermine it. 100 samples of 6 all miss the
+#: points of a gripper with 25 % inconsistent ones with probability (1 - 0.75^6)^100 ~ 1e-8.
 SAMPLES = 100
-SAMPLE_SIZE = 5
+SAMPLE_SIZE = 6
 SEED = 0
 
 

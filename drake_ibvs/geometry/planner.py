@@ -47,11 +47,13 @@ ESTIMATORS: dict[str, Estimator] = {
 }
 DEFAULT_METHOD = "bundle"
 #: The motion is estimated from at most this many gripper points, spread over the images
-#: (:func:`_spread_subset`): the bundle adjustment's dense normal equations grow with the cube
-#: of the point count (200 points took minutes), and a dozen well-spread points fix the
-#: 15 degrees of freedom of H about as well. Every point is still triangulated, enters F and
-#: is synthesised.
-MAX_MOTION_POINTS = 12
+#: (:func:`_spread_subset`). The bundle adjustment eliminates the points' coordinates
+#: (:class:`~drake_ibvs.geometry.batched_lm.PointBlockJacobian`), so its time grows with
+#: the point count rather than its cube; still, each point adds its residuals to every
+#: start of the search. On a critical motion (a turntable) the angle needs every point of a
+#: typical object; beyond a few dozen the views gain little. Every point is still
+#: triangulated, enters F and is synthesised.
+MAX_MOTION_POINTS = 40
 
 
 def register_estimator(name: str, estimator: Estimator) -> None:
