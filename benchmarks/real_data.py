@@ -117,6 +117,9 @@ def measure_plan(
         "kind": getattr(result, "kind", None),
         "latency_ms": latency,
     }
+    sd = float(getattr(result, "rotation_angle_sd", np.nan))
+    if np.isfinite(sd):  # the plan's own standard deviation of its angle
+        record["angle_sd_deg"] = float(np.rad2deg(sd))
     if truth is not None:
         record["view_error_px"] = view_error_px(np.asarray(result.views), truth)
     if messages:
@@ -296,10 +299,20 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     if planned
                     else None
                 ),
+                "angle_coverage_90": coverage_90(planned),
                 "latency_ms_median": float(np.median([r["latency_ms"] for r in group])),
             }
         )
     return rows
+
+
+def coverage_90(records: list[dict[str, Any]]) -> float | None:
+    """The share of `records` with an angle sd whose 90 % interval (+-1.645 sd) holds the
+    true angle; None when none has an sd (the methods other than the default)."""
+    with_sd = [r for r in records if "angle_sd_deg" in r]
+    if not with_sd:
+        return None
+    return float(np.mean([r["angle_error_deg"] <= 1.645 * r["angle_sd_deg"] for r in with_sd]))
 
 
 def default_method(planner: str) -> str:
@@ -397,6 +410,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
         "dθ max",
         "px med",
         "px p90",
+        "cover90",
         "ms med",
     )
     lines = [
@@ -415,6 +429,7 @@ def format_table(rows: list[dict[str, Any]]) -> str:
             _number(r["angle_error_deg"]["max"]),
             _number(r["view_error_px"]["median"]),
             _number(r["view_error_px"]["p90"]),
+            _number(r["angle_coverage_90"], 2),
             _number(r["latency_ms_median"]),
         )
         for r in rows

@@ -106,6 +106,11 @@ def test_one_pair_is_measured_for_each_setting(bench) -> None:
     assert [row["extra_poses"] for row in rows] == [0, 6]
     assert all(row["cases"] == 1 for row in rows)
     assert "bundle" in bench.format_table(rows)
+    # a bundle plan carries its angle's sd, and the row says whether its interval holds
+    planned = [r for r in records if "angle_error_deg" in r]
+    assert all(r["angle_sd_deg"] > 0 for r in planned)
+    held = [r["angle_error_deg"] <= 1.645 * r["angle_sd_deg"] for r in planned]
+    assert [row["angle_coverage_90"] for row in rows] == [float(h) for h in held]
 
 
 def test_outcomes_of_a_stand_in_planner(bench, board) -> None:
@@ -123,6 +128,8 @@ def test_outcomes_of_a_stand_in_planner(bench, board) -> None:
     assert bench.measure_plan(crashes, args, "full", 48.6, truth)["outcome"] == "crashed"
     record = bench.measure_plan(plan_trajectory, args, "full", 48.6, truth)
     assert record["outcome"] in ("warned", "silent", "raised")
+    assert "angle_sd_deg" not in record  # `full` gives no sd
+    assert bench.coverage_90([record]) is None
     assert bench.load_planner("drake_ibvs.geometry:plan_trajectory") is plan_trajectory
 
 
