@@ -14,7 +14,14 @@ points, extra poses and calibration corners, removed before planning; the planne
 plans the raw pixels as well and compares): outcomes, angle errors and the median time per
 plan.
 
-    python benchmarks/distortion.py [--poses 2 4 8] [--plans]
+With ``--evidence``, the score of the planner's test for a lens it does not model
+(``geometry.distortion.lens_distortion_evidence``, raw pixels, no image size) on every
+correspondence set a plan sees: the chessboard pairs (0 and 6 extra poses), the held-out
+turntable windows (with ``--turntable PATH``, the sequence's folder) and the synthetic
+paper-like tasks (``--tasks``, noise exact / 1 / 3 px, 0 and 6 extra poses) and turntable
+tasks (+-0.5 px): pinhole cameras all but the chessboard's.
+
+    python benchmarks/distortion.py [--poses 2 4 8] [--plans] [--evidence [--turntable DIR]]
 """
 
 from __future__ import annotations
@@ -49,6 +56,7 @@ WARNING_KINDS = {
     "the bundle adjustment's RMS": "poor fit",
     "the gripper turns by": "near a half turn",
     "the plan is uncertain": "uncertain views",
+    "the correspondences fit a radially distorted lens": "lens the pinhole misses",
 }
 
 
@@ -132,10 +140,86 @@ def chessboard_plans() -> dict[str, dict]:
     return table
 
 
+def _correspondences(arguments: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Every left and right pixel of a plan's arguments, `(N, 2)` each."""
+    sets = [arguments["initial"], arguments["goal"], *arguments.get("extra_poses", ())]
+    if arguments.get("calibration") is not None:
+        sets.append(arguments["calibration"])
+    return tuple(np.vstack([np.asarray(points)[side] for points in sets]) for side in (0, 1))
+
+
+def evidence_scores(tasks: int, turntable: Path | None) -> dict[str, dict]:
+    """Per data family: the lens test's scores (median / p90 / max) and how many fire."""
+    from drake_ibvs.geometry.distortion import lens_distortion_evidence
+    from drake_ibvs.testing import real_data
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import planner as planner_bench
+    from real_data import chessboard_extra_poses
+
+    families: dict[str, list[dict]] = {}
+    corners, size = real_data.load_chessboard_corners(CORNERS)
+    rig = real_data.calibrate_chessboard_rig(corners, size)
+    pairs = [(i, j) for i in range(len(corners)) for j in range(i + 1, len(corners))
+             if rig.rotation_deg(i, j) >= 20.0]  # fmt: skip
+    for count in (0, 6):
+        families[f"chessboard, {count} extra"] = [
+            real_data.chessboard_plan_arguments(
+                corners, i, j, chessboard_extra_poses(count, i, j, len(corners))
+            )
+            for i, j in pairs
+        ]
+    if turntable is not None:
+        sequence = real_data.load_turntable(turntable)
+        families["turntable (real)"] = [
+            {"initial": w.initial, "goal": w.goal, "calibration": w.calibration}
+            for w in (
+                real_data.turntable_window(sequence, a, n)
+                for a, n in real_data.turntable_windows(sequence)
+            )
+        ]
+    for noise in ("exact", "1", "3"):
+        for extra in (0, 6):
+            families[f"paper-like, {noise} px, {extra} extra"] = [
+                planner_bench.measure_task(
+                    planner_bench.make_task(0, i, extra), 0, i, noise
+                ).plan_arguments()
+                for i in range(tasks)
+            ]
+    families["turntable (synthetic), 0 px"] = [
+        planner_bench.measure_task(
+            planner_bench.make_task(0, i, 0, "turntable"), 0, i, "0"
+        ).plan_arguments()
+        for i in range(tasks)
+    ]
+    table = {}
+    for name, plans in families.items():
+        found = [lens_distortion_evidence(*_correspondences(a)) for a in plans]
+        scores = np.array([e.score for e in found if e is not None])
+        table[name] = {
+            "plans": len(plans),
+            "significant": sum(bool(e is not None and e.significant) for e in found),
+            "score": [
+                float(np.median(scores)),
+                float(np.percentile(scores, 90)),
+                float(scores.max()),
+            ],  # fmt: skip
+            "rms_gain_px_max": float(
+                max(e.pinhole_rms_px - e.lens_rms_px for e in found if e is not None)
+            ),
+        }
+    return table
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--poses", type=int, nargs="+", default=[2, 4, 8])
     parser.add_argument("--plans", action="store_true", help="also plan every chessboard pair")
+    parser.add_argument(
+        "--evidence", action="store_true", help="also score the planner's lens test"
+    )
+    parser.add_argument("--tasks", type=int, default=30, help="synthetic tasks per family")
+    parser.add_argument("--turntable", type=Path, help="the real turntable sequence's folder")
     parser.add_argument(
         "--output", type=Path, default=Path(__file__).parent / "results" / "distortion.json"
     )
@@ -162,6 +246,8 @@ def main() -> int:
     result = {"image_size": size, "opencv_coefficients": coefficients, "epipolar": rows}
     if args.plans:
         result["plans"] = chessboard_plans()
+    if args.evidence:
+        result["lens_evidence"] = evidence_scores(args.tasks, args.turntable)
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text(json.dumps(result, indent=1) + "\n")
     print(f"{'pixels':32s} {'k':>8s} {'rms px':>8s} {'median':>8s} {'max':>8s}")
@@ -179,6 +265,13 @@ def main() -> int:
             f"{row['ms_per_plan_median']:.0f} ms per plan"
         )
         print(f"{'':16s} warnings: {row['warnings_by_kind']}")
+    for name, row in result.get("lens_evidence", {}).items():
+        median, p90, worst = row["score"]
+        print(
+            f"lens test, {name:34s} {row['significant']:3d} of {row['plans']:3d} fire; score "
+            f"{median:7.1f} / {p90:7.1f} / {worst:7.1f}; RMS gain up to "
+            f"{row['rms_gain_px_max']:.3f} px"
+        )
     return 0
 
 

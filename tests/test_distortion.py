@@ -9,11 +9,14 @@ import cv2
 import numpy as np
 import pytest
 
+from drake_ibvs.cli import main
 from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry import plan_trajectory
 from drake_ibvs.geometry.distortion import (
+    LENS_EVIDENCE,
     distort_division,
     estimate_division_distortion,
+    lens_distortion_evidence,
     undistort_division,
     undistort_opencv,
 )
@@ -124,3 +127,51 @@ def test_a_bad_image_size_is_refused(size) -> None:
     arguments, _, _ = _distorted_task(-0.1)
     with pytest.raises(DrakeIbvsError, match="image_size"):
         plan_trajectory(**arguments, image_size=size)
+
+
+def _is_lens_warning(warning: str) -> bool:
+    return warning.startswith("the correspondences fit a radially distorted lens")
+
+
+def test_a_lens_the_pinhole_misses_is_found_from_the_raw_pixels() -> None:
+    """Without the image size: the chessboard rig's lens scores far above the threshold,
+    pinhole pixels far below it at +-1 and +-3 px, and exact ones show no gain at all."""
+    document = json.loads(CORNERS.read_text())
+    points = np.array(document["corners"])
+    board = lens_distortion_evidence(points[:, 0].reshape(-1, 2), points[:, 1].reshape(-1, 2))
+    assert board.significant and board.score > 3 * LENS_EVIDENCE
+    assert board.distortion < 0 and board.lens_rms_px < 0.7 * board.pinhole_rms_px
+    for noise in (0.0, 1.0, 3.0):
+        task = random_task(np.random.default_rng(2), num_calibration=60)
+        arguments = task.plan_arguments(noise, np.random.default_rng(3))
+        left, right = (
+            np.vstack([arguments[key][side] for key in ("initial", "goal", "calibration")])
+            for side in (0, 1)
+        )
+        evidence = lens_distortion_evidence(left, right)
+        assert not evidence.significant and evidence.score < LENS_EVIDENCE / 4
+        # the test does not depend on where the pixels are
+        shifted = lens_distortion_evidence(left + 1e4, right + 1e4)
+        assert shifted.score == pytest.approx(evidence.score, rel=1e-3, abs=1e-3)
+    assert lens_distortion_evidence(left[:7], right[:7]) is None
+
+
+def test_a_plan_through_a_lens_it_does_not_model_says_so(tmp_path, capsys) -> None:
+    arguments, _, size = _distorted_task(-0.1)
+    plan = plan_trajectory(**arguments)
+    assert any(_is_lens_warning(w) for w in plan.warnings)
+    assert not any(
+        _is_lens_warning(w) for w in plan_trajectory(**arguments, image_size=size).warnings
+    )
+    clean = random_task(np.random.default_rng(4), num_calibration=40)
+    assert not any(_is_lens_warning(w) for w in plan_trajectory(**clean.plan_arguments()).warnings)
+
+    def stereo(points):
+        return {"left": np.asarray(points[0]).tolist(), "right": np.asarray(points[1]).tolist()}
+
+    document = {key: stereo(arguments[key]) for key in ("initial", "goal", "calibration")}
+    path, output = tmp_path / "input.json", tmp_path / "plan.json"
+    path.write_text(json.dumps(document))
+    assert main(["plan", str(path), "-o", str(output)]) == 0
+    assert any(_is_lens_warning(w) for w in json.loads(output.read_text())["warnings"])
+    assert "warning: the correspondences fit a radially distorted lens" in capsys.readouterr().err

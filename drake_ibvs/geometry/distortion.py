@@ -9,6 +9,8 @@ first itself, and maps its views back into the distorted image (:func:`distort_d
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -72,14 +74,15 @@ def distort_division(
 
 
 def estimate_division_distortion(
-    left: np.ndarray, right: np.ndarray, image_size: tuple[int, int]
+    left: np.ndarray, right: np.ndarray, image_size: tuple[int, int], refine: bool = True
 ) -> tuple[float, np.ndarray, float]:
     """The division parameter k shared by both cameras, with F, from correspondences.
 
     `left`, `right` `(N, 2)` distorted pixels (N >= 8, e.g. every correspondence of a plan);
     k minimises the RMS symmetric epipolar distance of the F estimated from the undistorted
     points (a one-dimensional search over :data:`DIVISION_RANGE`, F by the normalised
-    eight-point algorithm at each k). Returns k, F `(3, 3)` and that RMS (px).
+    eight-point algorithm at each k, refined on the Sampson distance with `refine`).
+    Returns k, F `(3, 3)` and that RMS (px).
     """
     left, right = np.asarray(left, np.float64), np.asarray(right, np.float64)
     if left.shape != right.shape or left.ndim != 2 or left.shape[1] != 2 or len(left) < 8:
@@ -94,7 +97,7 @@ def estimate_division_distortion(
             b = undistort_division(right, distortion, image_size)
         except DrakeIbvsError:
             return np.inf
-        F = estimate_fundamental(a, b)
+        F = estimate_fundamental(a, b, refine=refine)
         return float(np.sqrt(np.mean(symmetric_epipolar_distance(F, a, b) ** 2)))
 
     grid = np.linspace(*DIVISION_RANGE, 25)
@@ -106,7 +109,88 @@ def estimate_division_distortion(
     distortion = float(fit.x)
     a = undistort_division(left, distortion, image_size)
     b = undistort_division(right, distortion, image_size)
-    return distortion, estimate_fundamental(a, b), float(fit.fun)
+    return distortion, estimate_fundamental(a, b, refine=refine), float(fit.fun)
+
+
+#: Raw pixels show a lens the pinhole model misses when the division model's F leaves a
+#: sum of squared epipolar distances lower by more than this many of its own mean squares
+#: (:func:`lens_distortion_evidence`; about chi-square units of one parameter). Pinhole
+#: images score under 40 at +-1-3 px, a real turntable's camera under 80, OpenCV's stereo
+#: chessboard rig (k1 = -0.27) about 1000 (benchmarks/README.md, "A lens the pinhole misses").
+LENS_EVIDENCE = 200.0
+#: ... and the RMS falls by at least this much (px): a smaller gain cannot bend a plan, and
+#: on exact images the numerics alone make the ratio noisy.
+LENS_EVIDENCE_MIN_GAIN_PX = 0.05
+
+
+@dataclass(frozen=True)
+class LensEvidence:
+    """How much better a radial lens explains the correspondences than a pinhole.
+
+    Attributes:
+        distortion: the division parameter k, in units of the half diagonal of the pixels'
+            bounding box (whose middle stands in for the image centre).
+        pinhole_rms_px: the RMS symmetric epipolar distance of F from the raw pixels.
+        lens_rms_px: the same after removing the fitted distortion.
+        score: N (pinhole^2 / lens^2 - 1) for N correspondences.
+    """
+
+    distortion: float
+    pinhole_rms_px: float
+    lens_rms_px: float
+    score: float
+
+    @property
+    def significant(self) -> bool:
+        return bool(
+            self.score > LENS_EVIDENCE
+            and self.pinhole_rms_px - self.lens_rms_px > LENS_EVIDENCE_MIN_GAIN_PX
+        )
+
+
+def lens_distortion_evidence(left: np.ndarray, right: np.ndarray) -> LensEvidence | None:
+    """:class:`LensEvidence` of `(N, 2)` raw correspondences, without the image size.
+
+    The division model's centre is taken at the middle of the pixels' bounding box, and its
+    scale from the box, so the test needs no image size; F is the linear eight-point
+    estimate at each k (unrefined: the test compares the two fits, and is fast). None
+    where F cannot be estimated (too few or degenerate correspondences).
+    """
+    left, right = np.asarray(left, np.float64), np.asarray(right, np.float64)
+    if len(left) < 8:
+        return None
+    seen = np.vstack([left, right])
+    low, high = seen.min(axis=0), seen.max(axis=0)
+    extent = high - low
+    if not np.all(extent > 0):
+        return None
+    offset = 0.5 * extent - 0.5 * (low + high)  # the box's middle to its half extent
+    a, b = left + offset, right + offset
+    try:
+        F = estimate_fundamental(a, b, refine=False)
+        pinhole = float(np.sqrt(np.mean(symmetric_epipolar_distance(F, a, b) ** 2)))
+        distortion, _, lens = estimate_division_distortion(
+            a, b, (float(extent[0]), float(extent[1])), refine=False
+        )
+    except DrakeIbvsError:
+        return None
+    if not (np.isfinite(pinhole) and np.isfinite(lens) and lens > 0):
+        return None
+    score = len(left) * (pinhole**2 / lens**2 - 1.0)
+    return LensEvidence(distortion, pinhole, lens, float(score))
+
+
+def lens_warning(evidence: LensEvidence | None) -> str | None:
+    """The warning of raw pixels that a radial lens explains much better, else None."""
+    if evidence is None or not evidence.significant:
+        return None
+    return (
+        "the correspondences fit a radially distorted lens much better than a pinhole "
+        f"camera (F's epipolar RMS {evidence.pinhole_rms_px:.2f} px, "
+        f"{evidence.lens_rms_px:.2f} px with a one-parameter division model): the lens can "
+        "bend this plan by degrees; give image_size=(width, height) to plan through a lens "
+        "model, or undistort the pixels first"
+    )
 
 
 def undistort_opencv(

@@ -20,6 +20,8 @@ from drake_ibvs.geometry.degeneracy import (
 from drake_ibvs.geometry.distortion import (
     distort_division,
     estimate_division_distortion,
+    lens_distortion_evidence,
+    lens_warning,
     undistort_division,
 )
 from drake_ibvs.geometry.estimate import Estimator, MotionEstimate, estimate_linear
@@ -177,7 +179,25 @@ def plan_trajectory(
         return _plan_undistorted(
             initial, goal, calibration, extra_poses, views, knot_index, method, image_size
         )
-    return _plan_pinhole(initial, goal, calibration, extra_poses, views, knot_index, method)
+    result = _plan_pinhole(initial, goal, calibration, extra_poses, views, knot_index, method)
+    lens = lens_warning(lens_distortion_evidence(*_correspondences(
+        initial, goal, calibration, extra_poses
+    )))  # fmt: skip
+    if lens:
+        object.__setattr__(result, "warnings", result.warnings + (lens,))
+    return result
+
+
+def _correspondences(initial, goal, calibration, extra_poses) -> tuple[np.ndarray, np.ndarray]:
+    """Every left and right pixel of the inputs, `(N, 2)` each (validated)."""
+    initial = as_stereo_points(initial, "initial")
+    sets = [initial, as_stereo_points(goal, "goal", initial.shape[1])]
+    sets += [as_stereo_points(p, f"extra_poses[{i}]", initial.shape[1])
+             for i, p in enumerate(extra_poses)]  # fmt: skip
+    if calibration is not None:
+        sets.append(as_stereo_points(calibration, "calibration"))
+    left, right = (np.concatenate([points[side] for points in sets]) for side in (0, 1))
+    return left, right
 
 
 def _plan_pinhole(
@@ -245,11 +265,9 @@ def _plan_undistorted(
     goal = as_stereo_points(goal, "goal", initial.shape[1])
     extra = [as_stereo_points(p, f"extra_poses[{i}]", initial.shape[1])
              for i, p in enumerate(extra_poses)]  # fmt: skip
-    sets = [initial, goal, *extra]
     if calibration is not None:
         calibration = as_stereo_points(calibration, "calibration")
-        sets.append(calibration)
-    left, right = (np.concatenate([points[side] for points in sets]) for side in (0, 1))
+    left, right = _correspondences(initial, goal, calibration, extra)
     k, _, _ = estimate_division_distortion(left, right, (width, height))
 
     def ideal(points):
