@@ -36,6 +36,7 @@ from drake_ibvs.analysis.metrics import eigenvalue_deviation  # noqa: E402
 from drake_ibvs.testing.synthetic_tasks import (  # noqa: E402
     MeasuredImages,
     PlanningTask,
+    random_rig,
     random_task,
     turntable_task,
 )
@@ -89,10 +90,15 @@ def _noise_value(label: str) -> tuple[float, bool]:
     return float(label), True
 
 
-#: Task families (``--family``): the paper-like tasks, and an object on a turntable seen by
-#: two frames of one camera turning about the same axis (a critical motion,
+#: Task families (``--family``): the paper-like tasks; the same seen by cameras far from the
+#: planner's priors (:data:`CAMERAS_FAR`); and an object on a turntable seen by two frames of
+#: one camera turning about the same axis (a critical motion,
 #: :func:`~drake_ibvs.testing.synthetic_tasks.turntable_task`).
-FAMILIES = ("paper", "turntable")
+FAMILIES = ("paper", "cameras-far", "turntable")
+#: The rig of the ``cameras-far`` family (:func:`~drake_ibvs.testing.synthetic_tasks.
+#: random_rig`): pixels up to 25 % from square, a skew up to 30 px, the principal point up
+#: to 80 px off the middle of the 300 px images.
+CAMERAS_FAR = {"aspect_jitter": 0.25, "skew_jitter": 30.0, "principal_jitter": 80.0}
 
 
 def make_task(seed: int, index: int, num_extra: int, family: str = "paper") -> PlanningTask:
@@ -100,6 +106,9 @@ def make_task(seed: int, index: int, num_extra: int, family: str = "paper") -> P
     rng = np.random.default_rng([seed, index])
     if family == "turntable":
         return turntable_task(rng, num_extra_poses=num_extra)
+    if family == "cameras-far":
+        rig = random_rig(rng, **CAMERAS_FAR)
+        return random_task(rng, num_extra_poses=num_extra, rig=rig, **TASK_ARGS)
     return random_task(rng, num_extra_poses=num_extra, **TASK_ARGS)
 
 
@@ -520,7 +529,10 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--extra-poses", nargs="+", type=int, default=[0, 6])
     p.add_argument(
-        "--family", choices=FAMILIES, default="paper", help="task family (paper; turntable)"
+        "--family",
+        choices=FAMILIES,
+        default="paper",
+        help="task family (paper; cameras-far; turntable)",
     )
     p.add_argument("--views", type=int, default=6, help="n, the number of view steps")
     p.add_argument(
