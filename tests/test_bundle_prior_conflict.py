@@ -47,15 +47,19 @@ def test_refuted_priors_are_weakened_and_the_angle_is_not_bent(monkeypatch) -> N
     """Over ten skewed rigs, the test finds the refuted priors on most, and where it does,
     weakening them leaves the angle much closer to the truth than the bent fit."""
     seen = _conflicts(monkeypatch)
+    rules = {"PRIOR_CONFLICT_CHI2", "PRIOR_CONFLICT_RATIO"}
+    defaults = {rule: getattr(bundle_estimator, rule) for rule in rules}
     errors = []  # (with the test, without) where the test fired
     for seed in range(3, 13):
         task, arguments = _skewed_task(seed)
-        monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_CHI2", 20.0)
+        for rule, value in defaults.items():
+            monkeypatch.setattr(bundle_estimator, rule, value)
         seen.clear()
         plan = plan_trajectory(**arguments)
         if seen != [True]:
             continue
-        monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_CHI2", np.inf)
+        for rule in rules:
+            monkeypatch.setattr(bundle_estimator, rule, np.inf)
         bent = plan_trajectory(**arguments)
         errors.append([abs(p.rotation_angle - task.angle) for p in (plan, bent)])
     assert len(errors) >= 5
@@ -64,8 +68,8 @@ def test_refuted_priors_are_weakened_and_the_angle_is_not_bent(monkeypatch) -> N
 
 
 def test_the_conflict_is_measured_in_noise_variances_not_in_an_rms_ratio() -> None:
-    """The same RMS ratio is noise with 5 points and a conflict with 40; the test does not
-    depend on the pixels' scale."""
+    """The same RMS ratio is noise with 5 points and a conflict with 40; with few points a
+    large ratio counts too; the test does not depend on the pixels' scale."""
 
     def model(num_points: int, rms: float):
         return replace(_square_model, points=np.zeros((num_points, 3)), rms_px=rms)
@@ -74,6 +78,8 @@ def test_the_conflict_is_measured_in_noise_variances_not_in_an_rms_ratio() -> No
         assert not bundle_estimator.prior_conflict(model(5, 1.3 * scale), model(5, scale))
         assert bundle_estimator.prior_conflict(model(40, 1.3 * scale), model(40, scale))
         assert not bundle_estimator.prior_conflict(model(40, 1.02 * scale), model(40, scale))
+        # with five points an RMS ratio above 1.5 counts as well (17 variances: the ratio)
+        assert bundle_estimator.prior_conflict(model(5, 1.6 * scale), model(5, scale))
 
 
 def test_priors_that_fit_are_kept(monkeypatch) -> None:
@@ -85,4 +91,5 @@ def test_priors_that_fit_are_kept(monkeypatch) -> None:
     plan = plan_trajectory(**arguments)
     assert seen == [False]
     monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_CHI2", np.inf)
+    monkeypatch.setattr(bundle_estimator, "PRIOR_CONFLICT_RATIO", np.inf)
     assert plan_trajectory(**arguments).rotation_angle == plan.rotation_angle

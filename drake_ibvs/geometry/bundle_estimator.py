@@ -92,6 +92,11 @@ FREE_ITERATIONS = 200
 #: :data:`CONFLICT_PRIOR_SCALE`: weak enough that the pixels decide, still strong enough to
 #: choose along the directions the pixels leave free.
 PRIOR_CONFLICT_CHI2 = 20.0
+#: With few points the refit's own variance is a coarse unit (eleven degrees of freedom for
+#: five points in two poses), so an RMS above this multiple of the refit's also counts as a
+#: conflict: the stricter of the two rules decides, and from six points on it is the test in
+#: variances (at six points the two agree).
+PRIOR_CONFLICT_RATIO = 1.5
 CONFLICT_PRIOR_SCALE = 0.1
 
 
@@ -238,7 +243,10 @@ def _adjust(
 def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
     """True if the priors' fit `model` explains the pixels much worse than `free`, the same
     fit refined on the pixels alone: a cost drop above :data:`PRIOR_CONFLICT_CHI2` times the
-    noise variance that `free` leaves (its residual sum over its degrees of freedom)."""
+    noise variance that `free` leaves (its residual sum over its degrees of freedom), or an
+    RMS above :data:`PRIOR_CONFLICT_RATIO` times its RMS (with the noise floor)."""
+    if model.rms_px > PRIOR_CONFLICT_RATIO * free.rms_px + POOR_FIT_FLOOR_PX:
+        return True
     num_poses, num_points = len(model.rotations), len(model.points)
     residuals = 4 * num_poses * num_points  # two cameras, two coordinates
     freedom = residuals - (8 + 6 * (num_poses - 1) + 3 * num_points)
