@@ -140,17 +140,10 @@ def chessboard_plans() -> dict[str, dict]:
     return table
 
 
-def _correspondences(arguments: dict) -> tuple[np.ndarray, np.ndarray]:
-    """Every left and right pixel of a plan's arguments, `(N, 2)` each."""
-    sets = [arguments["initial"], arguments["goal"], *arguments.get("extra_poses", ())]
-    if arguments.get("calibration") is not None:
-        sets.append(arguments["calibration"])
-    return tuple(np.vstack([np.asarray(points)[side] for points in sets]) for side in (0, 1))
-
-
 def evidence_scores(tasks: int, turntable: Path | None) -> dict[str, dict]:
     """Per data family: the lens test's scores (median / p90 / max) and how many fire."""
     from drake_ibvs.geometry.distortion import lens_distortion_evidence
+    from drake_ibvs.geometry.planner import _correspondences  # the planner's own set
     from drake_ibvs.testing import real_data
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -194,7 +187,14 @@ def evidence_scores(tasks: int, turntable: Path | None) -> dict[str, dict]:
     ]
     table = {}
     for name, plans in families.items():
-        found = [lens_distortion_evidence(*_correspondences(a)) for a in plans]
+        found = [
+            lens_distortion_evidence(
+                *_correspondences(
+                    a["initial"], a["goal"], a.get("calibration"), a.get("extra_poses", ())
+                )
+            )
+            for a in plans
+        ]
         scores = np.array([e.score for e in found if e is not None])
         table[name] = {
             "plans": len(plans),

@@ -312,7 +312,8 @@ def coverage_90(records: list[dict[str, Any]]) -> float | None:
     with_sd = [r for r in records if "angle_sd_deg" in r]
     if not with_sd:
         return None
-    return float(np.mean([r["angle_error_deg"] <= 1.645 * r["angle_sd_deg"] for r in with_sd]))
+    z90 = planner_bench.Z90
+    return float(np.mean([r["angle_error_deg"] <= z90 * r["angle_sd_deg"] for r in with_sd]))
 
 
 def default_method(planner: str) -> str:

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from drake_ibvs.geometry.batched_lm import PointBlockJacobian, batched_levenberg_marquardt
+from drake_ibvs.geometry.motion import rigid_motion
 from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 from drake_ibvs.geometry.triangulation import orient_by_first_camera
 
@@ -393,21 +394,6 @@ def _upper_cholesky_of_inverse(omega: np.ndarray) -> np.ndarray:
     return K / K[:, 2:, 2:]
 
 
-def _kabsch(source: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rigid (R, t) `(..., 3, 3)`, `(..., 3)` minimising |R source + t - target|.
-
-    `source` and `targets` `(..., M, 3)` (broadcast against each other).
-    """
-    cs, ct = source.mean(axis=-2), targets.mean(axis=-2)
-    u, _, vt = np.linalg.svd(
-        np.swapaxes(targets - ct[..., None, :], -1, -2) @ (source - cs[..., None, :])
-    )
-    flip = np.ones(u.shape[:-1])
-    flip[..., 2] = np.sign(np.linalg.det(u @ vt))
-    R = (u * flip[..., None, :]) @ vt
-    return R, ct - np.einsum("...ij,...j->...i", R, cs)
-
-
 def initial_models(
     poses: np.ndarray, planes: np.ndarray, pixel_scale: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -429,7 +415,7 @@ def initial_models(
     v = -np.einsum("pji,pj->pi", K, planes[:, :3])
     Y = np.linalg.solve(K[:, None], np.swapaxes(Z, -1, -2))  # (P, J, 3, M)
     Y = np.swapaxes(Y, -1, -2)
-    R, t = _kabsch(Y[:, :1], Y[:, 1:])
+    R, t = rigid_motion(Y[:, :1], Y[:, 1:])
     rotations = np.concatenate([np.broadcast_to(np.eye(3), (len(planes), 1, 3, 3)), R], axis=1)
     translations = np.concatenate([np.zeros((len(planes), 1, 3)), t], axis=1)
     return K, v, rotations, translations, Y[:, 0]

@@ -247,9 +247,8 @@ def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
     RMS above :data:`PRIOR_CONFLICT_RATIO` times its RMS (with the noise floor)."""
     if model.rms_px > PRIOR_CONFLICT_RATIO * free.rms_px + POOR_FIT_FLOOR_PX:
         return True
-    num_poses, num_points = len(model.rotations), len(model.points)
-    residuals = 4 * num_poses * num_points  # two cameras, two coordinates
-    freedom = residuals - (8 + 6 * (num_poses - 1) + 3 * num_points)
+    residuals = 4 * len(model.rotations) * len(model.points)  # two cameras, two coordinates
+    freedom = residuals - model_parameters(model).size
     if freedom <= 0:
         return False
     drop = (model.rms_px**2 - free.rms_px**2) * freedom  # over the variance, times its rms^2

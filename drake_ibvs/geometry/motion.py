@@ -1,4 +1,5 @@
-"""The 4x4 projective motion H with X*_i ~ H X_i (eq. 1), estimated linearly."""
+"""Motions of point sets: the 4x4 projective H with X*_i ~ H X_i (eq. 1), estimated
+linearly, and the rigid motion between Euclidean ones."""
 
 from __future__ import annotations
 
@@ -54,3 +55,18 @@ def estimate_motion_linear(X: np.ndarray, X_goal: np.ndarray) -> np.ndarray:
 def transfer_points(H: np.ndarray, X: np.ndarray) -> np.ndarray:
     """`(M, 4)` points mapped by the `(4, 4)` H."""
     return X @ H.T
+
+
+def rigid_motion(source: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rigid (R, t) `(..., 3, 3)`, `(..., 3)` minimising |R source + t - target| (Kabsch).
+
+    `source` and `targets` `(..., M, 3)` Euclidean points (broadcast against each other).
+    """
+    cs, ct = source.mean(axis=-2), targets.mean(axis=-2)
+    u, _, vt = np.linalg.svd(
+        np.swapaxes(targets - ct[..., None, :], -1, -2) @ (source - cs[..., None, :])
+    )
+    flip = np.ones(u.shape[:-1])
+    flip[..., 2] = np.sign(np.linalg.det(u @ vt))
+    R = (u * flip[..., None, :]) @ vt
+    return R, ct - np.einsum("...ij,...j->...i", R, cs)

@@ -33,6 +33,7 @@ from typing import Any, Literal
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
+from drake_ibvs.geometry.motion import rigid_motion
 
 TaskKind = Literal["general", "pure_rotation", "pure_translation", "defective"]
 TruthMode = Literal["knot", "screw"]
@@ -398,7 +399,7 @@ class PlanningTask:
         goal = points @ self.rotation.T + self.translation
         extra = np.zeros((len(self.points_extra), len(points), 3))
         for k, old in enumerate(self.points_extra):
-            R, t = _rigid_motion(self.points_initial, old)
+            R, t = rigid_motion(self.points_initial, old)
             extra[k] = points @ R.T + t
         return replace(
             self,
@@ -554,14 +555,6 @@ def coplanarity_heights_of_quads(quads: np.ndarray) -> np.ndarray:
 def default_min_height_ratio(num_points: int) -> float:
     """0.1 for M <= 6; 0.1 (6/M)^4 beyond, where 10 % is geometrically out of reach."""
     return 0.1 * min(1.0, (6.0 / num_points) ** 4)
-
-
-def _rigid_motion(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rigid motion (R, t) with b ~ a R^T + t of `(M, 3)` point sets (Kabsch)."""
-    ca, cb = a.mean(axis=0), b.mean(axis=0)
-    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
-    R = vt.T @ np.diag([1.0, 1.0, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
-    return R, cb - R @ ca
 
 
 def _gripper_shape(
