@@ -258,6 +258,16 @@ def test_the_half_turn_check_uses_the_angles_interval() -> None:
         check_half_turn(np.deg2rad(178.0), "general", 0.5, np.deg2rad(1.0))
 
 
+def test_exact_images_near_a_half_turn_plan_only_from_an_exact_fit() -> None:
+    """Exact images of a general screw at 179 deg: an exact fit is planned, an inexact one
+    (a half turn, where the fit ends as the rounding takes it) is refused."""
+    theta = np.deg2rad(179.0)
+    assert check_half_turn(theta, "general", 0.0, float("nan"), 1e-9) == []
+    assert check_half_turn(theta, "general", 0.0) == []  # no fit to judge: as before
+    with pytest.raises(DrakeIbvsError, match="half turn"):
+        check_half_turn(theta, "general", 0.0, float("nan"), 0.01)
+
+
 def test_a_half_turn_estimated_well_short_of_it_is_warned(tmp_path, capsys) -> None:
     """A half turn at +-3 px estimated at 154 deg, below the fixed warning threshold: its
     interval reaches 180 deg, so the plan says the sense of the turn is not fixed."""

@@ -289,9 +289,11 @@ def input_degeneracy_warnings(recon: Reconstruction) -> list[str]:
 #: Near a half turn the images barely fix which way round the gripper turns (at 180 deg both
 #: ways reach the goal, and the sign of H that tells the screw's axis from its line at
 #: infinity is lost, tr H = 2 + 2 cos theta = 0): estimated turns above HALF_TURN_WARN_DEG get
-#: a warning and above HALF_TURN_REFUSE_DEG are refused, unless the images are exact and the
-#: screw general (then the estimate is exact). At +-1 px, the turns of 175-180 deg planned
-#: more than 10 px off were estimated at 164-179 deg (benchmarks/README.md).
+#: a warning and above HALF_TURN_REFUSE_DEG are refused, unless the images are exact, the
+#: screw general and the fit exact (then so is the estimate; at exactly 180 deg the fit of
+#: exact images is not, and where it ends depends on the machine's rounding). At +-1 px,
+#: the turns of 175-180 deg planned more than 10 px off were estimated at 164-179 deg
+#: (benchmarks/README.md).
 HALF_TURN_WARN_DEG = 160.0
 HALF_TURN_REFUSE_DEG = 177.0
 #: The sense of the turn is fixed by the images only where the angle's interval stays clear
@@ -303,16 +305,22 @@ HALF_TURN_SENSE_Z = 2.576
 
 
 def check_half_turn(
-    theta: float, kind: str, epipolar_rms_px: float, theta_sd: float = float("nan")
+    theta: float,
+    kind: str,
+    epipolar_rms_px: float,
+    theta_sd: float = float("nan"),
+    fit_rms_px: float = float("nan"),
 ) -> list[str]:
     """Refuse or warn about an estimated rotation `theta` (rad) near a half turn.
 
     `theta_sd` (rad) is the fit's standard deviation of theta, NaN when the method has none;
-    `epipolar_rms_px` tells exact images (no noise, the estimate is exact) from noisy ones.
+    `epipolar_rms_px` tells exact images (no noise) from noisy ones, and `fit_rms_px` (NaN
+    for a method without a fit) whether the motion's fit to exact images is exact too.
     """
     degrees = float(np.rad2deg(theta))
     noisy = epipolar_rms_px > NOISE_FLOOR_PX
-    if degrees >= HALF_TURN_REFUSE_DEG and (noisy or kind == "pure_rotation"):
+    inexact = noisy or kind == "pure_rotation" or fit_rms_px > NOISE_FLOOR_PX
+    if degrees >= HALF_TURN_REFUSE_DEG and inexact:
         raise DrakeIbvsError(
             f"the gripper turns by {degrees:.1f} deg, within {180 - HALF_TURN_REFUSE_DEG:.0f} "
             "deg of a half turn: the images do not fix which way round it turns (both reach "

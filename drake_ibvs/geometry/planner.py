@@ -240,7 +240,11 @@ def _plan_pinhole(
     object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
     _attach_uncertainty(result, result._estimate, np.arange(views + 1) / views)
     half_turn = check_half_turn(
-        result.rotation_angle, result._screw.kind, result.epipolar_rms_px, result.rotation_angle_sd
+        result.rotation_angle,
+        result._screw.kind,
+        result.epipolar_rms_px,
+        result.rotation_angle_sd,
+        result._estimate.fit_rms_px,
     )
     object.__setattr__(result, "warnings", result.warnings + tuple(half_turn))
     return result
