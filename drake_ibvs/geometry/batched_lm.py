@@ -42,21 +42,29 @@ Jacobian = np.ndarray | PointBlockJacobian
 #: evaluate(x, with_jacobian): `(C, R)` residuals of `(C, N)` parameters, and with the
 #: Jacobian also its :data:`Jacobian`.
 BatchedResiduals = Callable[[np.ndarray, bool], np.ndarray | tuple[np.ndarray, Jacobian]]
+#: done(iteration, cost): `(C,)` True for the starts that may end after `iteration` steps
+#: (1, 2, ...), given the costs `(C,)` of every start so far.
+StoppingRule = Callable[[int, np.ndarray], np.ndarray]
 
 
 def _choose(better: np.ndarray, new: Jacobian, old: Jacobian) -> Jacobian:
-    """`new` for the starts where `better` `(C,)`, else `old`."""
+    """`new` for the starts where `better` `(C,)`, else `old` (Jacobians or residuals)."""
+    if better.all():  # (most steps: no copy)
+        return new
     if isinstance(new, PointBlockJacobian):
         return replace(
             new,
             shared=np.where(better[:, None, None], new.shared, old.shared),
             points=np.where(better[:, None, None, None], new.points, old.points),
         )
-    return np.where(better[:, None, None], new, old)
+    return np.where(better.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
 
 
-def _take(jacobian: Jacobian, index: np.ndarray) -> Jacobian:
-    return jacobian.take(index) if isinstance(jacobian, PointBlockJacobian) else jacobian[index]
+def _take(jacobian: Jacobian, going: np.ndarray) -> Jacobian:
+    """The starts where `going` `(C,)`."""
+    if going.all():
+        return jacobian
+    return jacobian.take(going) if isinstance(jacobian, PointBlockJacobian) else jacobian[going]
 
 
 def _dense_step(jacobian: np.ndarray, residuals: np.ndarray, damping: np.ndarray) -> np.ndarray:
@@ -138,6 +146,7 @@ def batched_levenberg_marquardt(
     tolerance: float = 1e-9,
     max_damping: float = 1e6,
     prune_ratio: float | None = None,
+    done: StoppingRule | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Minimise the sum of squares of each of `(C, N)` starts: x and costs `(C,)`.
 
@@ -146,14 +155,16 @@ def batched_levenberg_marquardt(
     start is done once a step improves it by less than `tolerance` (relative), its step no
     longer moves it, or it stalls at a damping above `max_damping`; only the others go on,
     for at most `iterations` steps. With `prune_ratio`, a start is also dropped once its
-    cost exceeds that multiple of the best cost so far (when only the best fits matter).
+    cost exceeds that multiple of the best cost so far (when only the best fits matter),
+    and with `done`, once that rule says so (when a decision on the cost is all that
+    matters).
     """
     x = np.array(x, dtype=float)
     residuals, jacobian = evaluate(x, True)
     cost = np.sum(residuals**2, axis=1)
     damping = np.full(len(x), 1e-3)
     active = np.arange(len(x))
-    for _ in range(iterations):
+    for iteration in range(1, iterations + 1):
         with np.errstate(all="ignore"):
             step = _step(jacobian, residuals, damping[active])
             trial = x[active] - step
@@ -166,7 +177,7 @@ def batched_levenberg_marquardt(
         converged = better & (previous - trial_cost <= tolerance * previous)
         x[active] = np.where(better[:, None], trial, x[active])
         cost[active] = np.where(better, trial_cost, previous)
-        residuals = np.where(better[:, None], trial_residuals, residuals)
+        residuals = _choose(better, trial_residuals, residuals)
         jacobian = _choose(better, trial_jacobian, jacobian)
         damping[active] = np.where(better, damping[active] / 3.0, damping[active] * 4.0)
         # A step too small to move x (a start at its floating-point optimum) also ends it.
@@ -174,7 +185,9 @@ def batched_levenberg_marquardt(
         going = ~(converged | frozen | (damping[active] > max_damping))
         if prune_ratio is not None:
             going &= cost[active] <= prune_ratio * cost.min()
+        if done is not None:
+            going &= ~done(iteration, cost)[active]
         if not going.any():
             break
-        active, residuals, jacobian = active[going], residuals[going], _take(jacobian, going)
+        active, residuals, jacobian = active[going], _take(residuals, going), _take(jacobian, going)
     return x, cost

@@ -28,7 +28,11 @@ import cv2
 import numpy as np
 from scipy.optimize import minimize_scalar
 
-from drake_ibvs.geometry.batched_lm import PointBlockJacobian, batched_levenberg_marquardt
+from drake_ibvs.geometry.batched_lm import (
+    PointBlockJacobian,
+    StoppingRule,
+    batched_levenberg_marquardt,
+)
 from drake_ibvs.geometry.motion import rigid_motion
 from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 from drake_ibvs.geometry.triangulation import orient_by_first_camera
@@ -493,11 +497,18 @@ def refit_without_priors(
     images: np.ndarray,
     cameras: tuple[np.ndarray, np.ndarray],
     iterations: int,
+    done: StoppingRule | None = None,
 ) -> tuple[EuclideanModel, np.ndarray]:
-    """`model` adjusted further on the pixels alone: the model and its `(N,)` parameters."""
+    """`model` adjusted further on the pixels alone: the model and its `(N,)` parameters.
+
+    At most `iterations` steps, fewer where `done` (on the pixel cost) ends them."""
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
     x, _ = batched_levenberg_marquardt(
-        problem.evaluate_blocks, model_parameters(model)[None], iterations, tolerance=1e-12
+        problem.evaluate_blocks,
+        model_parameters(model)[None],
+        iterations,
+        tolerance=1e-12,
+        done=done,
     )
     return _model(problem, x[0]), x[0]
 

@@ -98,6 +98,11 @@ PRIOR_CONFLICT_CHI2 = 20.0
 #: variances (at six points the two agree).
 PRIOR_CONFLICT_RATIO = 1.5
 CONFLICT_PRIOR_SCALE = 0.1
+#: The refit that serves the conflict test alone ends once the test is decided
+#: (:class:`_ConflictDecided`): the cost's fall over this many steps, projected at this
+#: multiple over the steps left.
+REFIT_WINDOW = 10
+REFIT_PROJECTION = 3.0
 
 
 def _image_frame_prior(recon: Reconstruction, weights: tuple[float, float]) -> ImageFramePrior:
@@ -150,44 +155,56 @@ def _candidate_planes(recon: Reconstruction) -> list[np.ndarray]:
     return planes
 
 
+def _covariance(
+    recon: Reconstruction,
+    canonical: tuple[np.ndarray, np.ndarray],
+    model: EuclideanModel,
+    parameters: np.ndarray,
+    prior_weight: float,
+    frame_prior: ImageFramePrior | None,
+    scene_points: np.ndarray,
+) -> BundleCovariance:
+    """The :class:`BundleCovariance` of a fit `(N,)` of the canonical frame's problem."""
+    return BundleCovariance(
+        recon.images, canonical[1], parameters, prior_weight, frame_prior, scene_points,
+        recon.scene_correspondences,
+    )  # fmt: skip
+
+
+def _pixels_fix_the_angle(covariance: BundleCovariance) -> bool:
+    """True if the priors of a fit barely narrow its angle (:data:`PRIOR_INFORMATION_RATIO`).
+
+    The priors are there to fix what the pixels leave free. Where the pixels fix the angle
+    by themselves, the priors cannot make its standard deviation much smaller and can only
+    pull the fit off the maximum-likelihood one; on a critical motion (every motion and the
+    rig's relative pose turns about parallel axes, as on a turntable) the metric upgrade is
+    ambiguous, and the pull is a bias of the angle of up to a few standard deviations.
+    """
+    return bool(
+        covariance.without_priors().angle_sd <= PRIOR_INFORMATION_RATIO * covariance.angle_sd
+    )
+
+
 def _unbiased(
     model: EuclideanModel,
     recon: Reconstruction,
     canonical: tuple[np.ndarray, np.ndarray],
     scene_points: np.ndarray,
-    prior_weight: float,
-    frame_prior: ImageFramePrior | None,
+    covariance: BundleCovariance,
     free: tuple[EuclideanModel, np.ndarray] | None = None,
 ) -> tuple[EuclideanModel, BundleCovariance]:
-    """The fit to plan from, and its covariance: `model`, or where the priors only bias it,
-    the same fit on the pixels alone.
-
-    The priors are there to fix what the pixels leave free. Where the pixels fix the angle
-    by themselves, the priors cannot make its standard deviation much smaller
-    (:data:`PRIOR_INFORMATION_RATIO`) and can only pull the fit off the maximum-likelihood
-    one; on a critical motion (every motion and the rig's relative pose turns about parallel
-    axes, as on a turntable) the metric upgrade is ambiguous, and the pull is a bias of the
-    angle of up to a few standard deviations. The pixel-only fit (`free`, the model and its
-    parameters, when already computed) is then kept, when it still leaves every point on one
-    side of its plane at infinity.
-    """
-    covariance = BundleCovariance(
-        recon.images, canonical[1], model_parameters(model), prior_weight, frame_prior,
-        scene_points, recon.scene_correspondences,
-    )  # fmt: skip
-    if prior_weight == 0 and frame_prior is None:
-        return model, covariance
-    if not covariance.without_priors().angle_sd <= PRIOR_INFORMATION_RATIO * covariance.angle_sd:
+    """The fit to plan from, and its covariance: the priors' fit `model` (`covariance`), or
+    where the pixels fix the angle (:func:`_pixels_fix_the_angle`), the same fit on the
+    pixels alone (`free`, the model and its parameters, when already refitted in full),
+    when it still leaves every point on one side of its plane at infinity."""
+    if not _pixels_fix_the_angle(covariance):
         return model, covariance
     if free is None:
         free = refit_without_priors(model, recon.images, canonical, FREE_ITERATIONS)
     free, parameters = free
     if not is_admissible(free, canonical, scene_points):
         return model, covariance
-    return free, BundleCovariance(
-        recon.images, canonical[1], parameters, 0.0, None, scene_points,
-        recon.scene_correspondences,
-    )  # fmt: skip
+    return free, _covariance(recon, canonical, free, parameters, 0.0, None, scene_points)
 
 
 @dataclass(frozen=True)
@@ -240,19 +257,52 @@ def _adjust(
     return _Adjusted(finals, model, prior_weight, frame_prior)
 
 
-def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
-    """True if the priors' fit `model` explains the pixels much worse than `free`, the same
-    fit refined on the pixels alone: a cost drop above :data:`PRIOR_CONFLICT_CHI2` times the
-    noise variance that `free` leaves (its residual sum over its degrees of freedom), or an
-    RMS above :data:`PRIOR_CONFLICT_RATIO` times its RMS (with the noise floor)."""
-    if model.rms_px > PRIOR_CONFLICT_RATIO * free.rms_px + POOR_FIT_FLOOR_PX:
-        return True
+def conflict_rms(model: EuclideanModel) -> float:
+    """The pixel RMS (px) below which refining the priors' fit `model` on the pixels alone
+    shows that the priors contradict the pixels: a cost drop above
+    :data:`PRIOR_CONFLICT_CHI2` times the noise variance that the refit leaves (its residual
+    sum over its degrees of freedom), or `model`'s RMS above :data:`PRIOR_CONFLICT_RATIO`
+    times the refit's (with the noise floor)."""
+    by_ratio = (model.rms_px - POOR_FIT_FLOOR_PX) / PRIOR_CONFLICT_RATIO
     residuals = 4 * len(model.rotations) * len(model.points)  # two cameras, two coordinates
     freedom = residuals - model_parameters(model).size
     if freedom <= 0:
-        return False
-    drop = (model.rms_px**2 - free.rms_px**2) * freedom  # over the variance, times its rms^2
-    return bool(drop > PRIOR_CONFLICT_CHI2 * free.rms_px**2 + POOR_FIT_FLOOR_PX)
+        return by_ratio
+    # (rms^2 - refit^2) freedom > chi2 refit^2 + floor, solved for the refit's RMS
+    square = (model.rms_px**2 * freedom - POOR_FIT_FLOOR_PX) / (freedom + PRIOR_CONFLICT_CHI2)
+    return max(by_ratio, float(np.sqrt(max(square, 0.0))))
+
+
+def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
+    """True if the priors' fit `model` explains the pixels much worse than `free`, the same
+    fit refined on the pixels alone (:func:`conflict_rms`)."""
+    return bool(free.rms_px < conflict_rms(model))
+
+
+class _ConflictDecided:
+    """The stopping rule of a pixel-only refit that serves the conflict test alone.
+
+    The refit's pixel cost only falls, so once it is below the conflict threshold the test
+    has fired; and the refit may as well end when the threshold is out of reach: still
+    above it even if the cost fell :data:`REFIT_PROJECTION` times as fast as over the last
+    :data:`REFIT_WINDOW` steps for every step left. (Two poses leave the pixel-only cost
+    slow valleys, where the refit would otherwise take every one of its steps.)
+    """
+
+    def __init__(self, model: EuclideanModel, pixels: int, iterations: int):
+        self.threshold = conflict_rms(model) ** 2 * pixels / 2  # the RMS as a cost
+        self.iterations = iterations
+        self.costs: list[float] = []
+
+    def __call__(self, iteration: int, cost: np.ndarray) -> np.ndarray:
+        self.costs.append(float(cost[0]))
+        if self.costs[-1] < self.threshold:
+            return np.ones(1, dtype=bool)
+        if len(self.costs) <= REFIT_WINDOW:
+            return np.zeros(1, dtype=bool)
+        rate = (self.costs[-1 - REFIT_WINDOW] - self.costs[-1]) / REFIT_WINDOW
+        reach = REFIT_PROJECTION * rate * (self.iterations - iteration)
+        return np.array([self.costs[-1] - reach >= self.threshold])
 
 
 def estimate_bundle(
@@ -294,13 +344,28 @@ def estimate_bundle(
             "stereo views are inconsistent with one rigid gripper; check the "
             "correspondences"
         )
+    priors = fit.prior_weight > 0 or fit.frame_prior is not None
+    covariance = _covariance(
+        recon, canonical, fit.model, model_parameters(fit.model), fit.prior_weight,
+        fit.frame_prior, scene_points,
+    )  # fmt: skip
     free = None
-    if fit.prior_weight > 0 or fit.frame_prior is not None:
-        free = refit_without_priors(fit.model, recon.images, canonical, FREE_ITERATIONS)
+    if priors:
+        # the refit is planned from only where the pixels fix the angle; else it only
+        # serves the conflict test, and ends once that is decided
+        in_full = _pixels_fix_the_angle(covariance)
+        done = None if in_full else _ConflictDecided(fit.model, recon.images.size, FREE_ITERATIONS)
+        free = refit_without_priors(fit.model, recon.images, canonical, FREE_ITERATIONS, done)
         if prior_conflict(fit.model, free[0]):
             weak = _adjust(recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes))
             if weak.model is not None:
                 fit, free = weak, None
+                covariance = _covariance(
+                    recon, canonical, fit.model, model_parameters(fit.model),
+                    fit.prior_weight, fit.frame_prior, scene_points,
+                )  # fmt: skip
+        elif not in_full:
+            free = None
     finals, model = fit.finals, fit.model
     warnings = ()
     limit = POOR_FIT_RATIO * recon.epipolar_rms_px + POOR_FIT_FLOOR_PX
@@ -312,9 +377,8 @@ def estimate_bundle(
             "extra_poses",
         )
     kept = model
-    model, covariance = _unbiased(
-        model, recon, canonical, scene_points, fit.prior_weight, fit.frame_prior, free
-    )
+    if priors:
+        model, covariance = _unbiased(model, recon, canonical, scene_points, covariance, free)
     alternatives = [
         model_parameters(other)
         for other in finals
