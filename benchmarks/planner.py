@@ -93,8 +93,12 @@ def _noise_value(label: str) -> tuple[float, bool]:
 #: Task families (``--family``): the paper-like tasks; the same seen by cameras far from the
 #: planner's priors (:data:`CAMERAS_FAR`); and an object on a turntable seen by two frames of
 #: one camera turning about the same axis (a critical motion,
-#: :func:`~drake_ibvs.testing.synthetic_tasks.turntable_task`).
-FAMILIES = ("paper", "cameras-far", "turntable")
+#: :func:`~drake_ibvs.testing.synthetic_tasks.turntable_task`), with square pixels or with a
+#: camera far from the priors (:data:`TURNTABLE_FAR`).
+FAMILIES = ("paper", "cameras-far", "turntable", "turntable-far")
+#: The camera of the ``turntable-far`` family: pixels 1.4 times as tall as wide and a skew of
+#: -2.4 % of the focal length, as the Oxford dinosaur sequence's camera (benchmarks/README.md).
+TURNTABLE_FAR = {"aspect": 1.4, "skew": -0.024}
 #: The rig of the ``cameras-far`` family (:func:`~drake_ibvs.testing.synthetic_tasks.
 #: random_rig`): pixels up to 25 % from square, a skew up to 30 px, the principal point up
 #: to 80 px off the middle of the 300 px images.
@@ -106,6 +110,8 @@ def make_task(seed: int, index: int, num_extra: int, family: str = "paper") -> P
     rng = np.random.default_rng([seed, index])
     if family == "turntable":
         return turntable_task(rng, num_extra_poses=num_extra)
+    if family == "turntable-far":
+        return turntable_task(rng, num_extra_poses=num_extra, **TURNTABLE_FAR)
     if family == "cameras-far":
         rig = random_rig(rng, **CAMERAS_FAR)
         return random_task(rng, num_extra_poses=num_extra, rig=rig, **TASK_ARGS)
@@ -532,7 +538,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
         "--family",
         choices=FAMILIES,
         default="paper",
-        help="task family (paper; cameras-far; turntable)",
+        help="task family (paper; cameras-far; turntable; turntable-far)",
     )
     p.add_argument("--views", type=int, default=6, help="n, the number of view steps")
     p.add_argument(

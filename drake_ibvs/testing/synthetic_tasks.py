@@ -791,6 +791,8 @@ def turntable_rig(
     margin: float = 10.0,
     focal_jitter: float = 0.05,
     principal_jitter: float = 5.0,
+    aspect: float = 1.0,
+    skew: float = 0.0,
 ) -> StereoRig:
     """Two views of one camera that differ by a turn about the vertical axis through the work
     centre: the rig of two successive frames of a turntable sequence.
@@ -799,15 +801,16 @@ def turntable_rig(
     plane (world "up" is -y), aimed at the centre; the right camera is the left one turned
     by ``turn_deg`` (uniform, either sense) about the axis (0, 1, 0) through the centre, so
     the rig's relative pose is a rotation about that axis. Both have the same intrinsics
-    (one camera): fx = f0 (1 +/- focal_jitter), square pixels, no skew, principal point
-    centre +/- principal_jitter px, f0 as in :func:`random_rig`.
+    (one camera): fx = f0 (1 +/- focal_jitter), fy = ``aspect`` fx, skew ``skew`` fx
+    (square pixels and no skew by default), principal point centre +/- principal_jitter
+    px, f0 as in :func:`random_rig`.
     """
     f0 = 0.95 * (min(width, height) / 2 - margin) / np.tan(np.arcsin(work_radius / distance))
     fx = f0 * (1 + rng.uniform(-focal_jitter, focal_jitter))
     k = np.array(
         [
-            [fx, 0.0, width / 2 + rng.uniform(-1, 1) * principal_jitter],
-            [0.0, fx, height / 2 + rng.uniform(-1, 1) * principal_jitter],
+            [fx, skew * fx, width / 2 + rng.uniform(-1, 1) * principal_jitter],
+            [0.0, aspect * fx, height / 2 + rng.uniform(-1, 1) * principal_jitter],
             [0.0, 0.0, 1.0],
         ]
     )
@@ -840,6 +843,8 @@ def turntable_task(
     views: int = 6,
     margin: float = 10.0,
     max_tries: int = 2000,
+    aspect: float = 1.0,
+    skew: float = 0.0,
 ) -> PlanningTask:
     """An object on a turntable seen by :func:`turntable_rig`: a critical motion.
 
@@ -852,7 +857,7 @@ def turntable_task(
     either sense), each extra pose by ``extra_pose_rotation_deg``. Calibration: static
     points uniform in the work volume. The task's kind is "turntable" and its motion a pure
     rotation (the ground truth of :meth:`PlanningTask.true_points` follows the arcs, "screw",
-    without extra poses).
+    without extra poses). ``aspect`` and ``skew`` shape the camera (:func:`turntable_rig`).
     """
     if isinstance(num_points, tuple):
         num_points = int(rng.integers(num_points[0], num_points[1] + 1))
@@ -862,7 +867,7 @@ def turntable_task(
         raise DrakeIbvsError("rotation_deg must be (low, high) with 0 < low <= high <= 180")
     axis = np.array([0.0, 1.0, 0.0])
     for _ in range(max_tries):
-        rig = turntable_rig(rng, margin=margin)
+        rig = turntable_rig(rng, margin=margin, aspect=aspect, skew=skew)
         offset = rng.uniform(-0.05, 0.05, 3)
         offset[1] = rng.uniform(-0.1, 0.1)
         points = rng.uniform(-object_size / 2, object_size / 2, (num_points, 3)) + offset
