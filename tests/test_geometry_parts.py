@@ -308,6 +308,28 @@ def test_levenberg_marquardt_by_point_blocks_reaches_the_dense_solution(monkeypa
     assert np.ptp(dense[1]) < 1e-3 * dense[1].min()
 
 
+def test_levenberg_marquardt_ends_a_start_when_its_stopping_rule_says_so() -> None:
+    """A start that the rule ends stops where it is, the others go on as without the rule."""
+    from drake_ibvs.geometry import batched_lm
+
+    problem, starts = _bundle_problem(8, np.random.default_rng(4))
+    calls: list[tuple[int, np.ndarray]] = []
+
+    def first_after_three(iteration, x, cost):
+        calls.append((iteration, cost.copy()))
+        return np.arange(len(cost)) == 0 if iteration >= 3 else np.zeros(len(cost), bool)
+
+    x, cost = batched_lm.batched_levenberg_marquardt(
+        problem.evaluate_blocks, starts, 40, done=first_after_three
+    )
+    _, three_steps = batched_lm.batched_levenberg_marquardt(problem.evaluate_blocks, starts, 3)
+    _, free = batched_lm.batched_levenberg_marquardt(problem.evaluate_blocks, starts, 40)
+    assert [iteration for iteration, _ in calls[:3]] == [1, 2, 3]
+    assert cost[0] == three_steps[0] and cost[0] > free[0]
+    np.testing.assert_array_equal(cost[1:], free[1:])
+    assert calls[-1][1].shape == (3,)  # the rule sees every start's cost
+
+
 def test_plane_search_whitens_the_thin_projective_point_cloud() -> None:
     """In F's projective frame the gripper is a pancake; the search frame makes it round."""
     from drake_ibvs.geometry.plane_search import _whitening_frame

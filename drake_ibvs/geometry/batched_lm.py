@@ -42,9 +42,9 @@ Jacobian = np.ndarray | PointBlockJacobian
 #: evaluate(x, with_jacobian): `(C, R)` residuals of `(C, N)` parameters, and with the
 #: Jacobian also its :data:`Jacobian`.
 BatchedResiduals = Callable[[np.ndarray, bool], np.ndarray | tuple[np.ndarray, Jacobian]]
-#: done(iteration, cost): `(C,)` True for the starts that may end after `iteration` steps
-#: (1, 2, ...), given the costs `(C,)` of every start so far.
-StoppingRule = Callable[[int, np.ndarray], np.ndarray]
+#: done(iteration, x, cost): `(C,)` True for the starts that may end after `iteration` steps
+#: (1, 2, ...), given the parameters `(C, N)` and costs `(C,)` of every start so far.
+StoppingRule = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 
 def _choose(better: np.ndarray, new: Jacobian, old: Jacobian) -> Jacobian:
@@ -186,7 +186,7 @@ def batched_levenberg_marquardt(
         if prune_ratio is not None:
             going &= cost[active] <= prune_ratio * cost.min()
         if done is not None:
-            going &= ~done(iteration, cost)[active]
+            going &= ~done(iteration, x, cost)[active]
         if not going.any():
             break
         active, residuals, jacobian = active[going], _take(residuals, going), _take(jacobian, going)

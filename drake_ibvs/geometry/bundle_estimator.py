@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from drake_ibvs.errors import DrakeIbvsError
@@ -98,9 +99,14 @@ PRIOR_CONFLICT_CHI2 = 20.0
 #: variances (at six points the two agree).
 PRIOR_CONFLICT_RATIO = 1.5
 CONFLICT_PRIOR_SCALE = 0.1
+#: The priors also conflict with the pixels when they move the angle by more than this many
+#: standard deviations of the move (:func:`angle_shift_z`), the floor of which is this
+#: fraction of the pixel-only angle's standard deviation.
+ANGLE_SHIFT_Z = 3.0
+ANGLE_SHIFT_FLOOR = 0.1
 #: The refit that serves the conflict test alone ends once the test is decided
-#: (:class:`_ConflictDecided`): the cost's fall over this many steps, projected at this
-#: multiple over the steps left.
+#: (:class:`_ConflictDecided`): the change over this many steps, projected at this multiple
+#: over the steps left.
 REFIT_WINDOW = 10
 REFIT_PROJECTION = 3.0
 
@@ -158,7 +164,6 @@ def _candidate_planes(recon: Reconstruction) -> list[np.ndarray]:
 def _covariance(
     recon: Reconstruction,
     canonical: tuple[np.ndarray, np.ndarray],
-    model: EuclideanModel,
     parameters: np.ndarray,
     prior_weight: float,
     frame_prior: ImageFramePrior | None,
@@ -204,7 +209,7 @@ def _unbiased(
     free, parameters = free
     if not is_admissible(free, canonical, scene_points):
         return model, covariance
-    return free, _covariance(recon, canonical, free, parameters, 0.0, None, scene_points)
+    return free, _covariance(recon, canonical, parameters, 0.0, None, scene_points)
 
 
 @dataclass(frozen=True)
@@ -273,36 +278,90 @@ def conflict_rms(model: EuclideanModel) -> float:
     return max(by_ratio, float(np.sqrt(max(square, 0.0))))
 
 
-def prior_conflict(model: EuclideanModel, free: EuclideanModel) -> bool:
+def prior_conflict(
+    model: EuclideanModel, free: EuclideanModel, covariance: BundleCovariance | None = None
+) -> bool:
     """True if the priors' fit `model` explains the pixels much worse than `free`, the same
-    fit refined on the pixels alone (:func:`conflict_rms`)."""
-    return bool(free.rms_px < conflict_rms(model))
+    fit refined on the pixels alone (:func:`conflict_rms`), or, given `model`'s
+    `covariance`, if the priors move its angle away from `free`'s (:func:`angle_shift_z`)."""
+    if free.rms_px < conflict_rms(model):
+        return True
+    return covariance is not None and angle_shift_z(model, free, covariance) > ANGLE_SHIFT_Z
+
+
+def _angle(model: EuclideanModel) -> float:
+    """The rotation angle (rad) of `model`'s first motion."""
+    return float(np.linalg.norm(cv2.Rodrigues(model.rotations[1])[0]))
+
+
+def angle_shift_z(
+    model: EuclideanModel, free: EuclideanModel, covariance: BundleCovariance
+) -> float:
+    """How far the priors moved the angle: |theta - theta_free| over its standard deviation.
+
+    A Hausman test on the angle: where the priors hold, both fits estimate the same angle,
+    the priors' one more precisely, and their difference has the variance of the
+    pixel-only angle less that of the priors' one (both from `covariance`, at `model`). A
+    critical motion leaves a direction along which the priors can move the angle at
+    almost no pixel cost, so that the cost test cannot see them bend it; this test can.
+    The variance has a floor of (:data:`ANGLE_SHIFT_FLOOR` x the pixel-only sd)^2, for
+    priors that barely inform the angle.
+    """
+    spread = angle_shift_spread(covariance)
+    if not np.isfinite(spread) or spread <= 0:
+        return 0.0
+    return float(abs(_angle(model) - _angle(free)) / spread)
+
+
+def angle_shift_spread(covariance: BundleCovariance) -> float:
+    """The standard deviation (rad) of the pixel-only angle less the priors' one, where the
+    priors hold (:func:`angle_shift_z`), from a priors' fit's `covariance`."""
+    pixel_sd, prior_sd = covariance.without_priors().angle_sd, covariance.angle_sd
+    return float(np.sqrt(max(pixel_sd**2 - prior_sd**2, (ANGLE_SHIFT_FLOOR * pixel_sd) ** 2)))
 
 
 class _ConflictDecided:
     """The stopping rule of a pixel-only refit that serves the conflict test alone.
 
-    The refit's pixel cost only falls, so once it is below the conflict threshold the test
-    has fired; and the refit may as well end when the threshold is out of reach: still
-    above it even if the cost fell :data:`REFIT_PROJECTION` times as fast as over the last
-    :data:`REFIT_WINDOW` steps for every step left. (Two poses leave the pixel-only cost
-    slow valleys, where the refit would otherwise take every one of its steps.)
+    The test (:func:`prior_conflict`) fires when the refit's pixel cost falls below its
+    threshold or its angle moves too far from the priors' fit's. The cost only falls, so
+    once below the threshold it stays; a refit whose angle has moved too far is taken to
+    stay there too. The refit may also end once neither can happen: the cost would stay
+    above the threshold, and the angle within its limit, even if each went on changing
+    :data:`REFIT_PROJECTION` times as fast as over the last :data:`REFIT_WINDOW` steps for
+    every step left. (Two poses leave the pixel-only cost slow valleys, where the refit
+    would otherwise take every one of its steps.)
     """
 
-    def __init__(self, model: EuclideanModel, pixels: int, iterations: int):
+    def __init__(
+        self,
+        model: EuclideanModel,
+        covariance: BundleCovariance,
+        pixels: int,
+        iterations: int,
+    ):
         self.threshold = conflict_rms(model) ** 2 * pixels / 2  # the RMS as a cost
+        self.angle = _angle(model)
+        self.angle_limit = ANGLE_SHIFT_Z * angle_shift_spread(covariance)
         self.iterations = iterations
         self.costs: list[float] = []
+        self.shifts: list[float] = []
 
-    def __call__(self, iteration: int, cost: np.ndarray) -> np.ndarray:
+    def __call__(self, iteration: int, x: np.ndarray, cost: np.ndarray) -> np.ndarray:
         self.costs.append(float(cost[0]))
-        if self.costs[-1] < self.threshold:
+        self.shifts.append(abs(float(np.linalg.norm(x[0, 8:11])) - self.angle))
+        if self.costs[-1] < self.threshold or self.shifts[-1] > self.angle_limit:
             return np.ones(1, dtype=bool)
         if len(self.costs) <= REFIT_WINDOW:
             return np.zeros(1, dtype=bool)
-        rate = (self.costs[-1 - REFIT_WINDOW] - self.costs[-1]) / REFIT_WINDOW
-        reach = REFIT_PROJECTION * rate * (self.iterations - iteration)
-        return np.array([self.costs[-1] - reach >= self.threshold])
+        left = REFIT_PROJECTION * (self.iterations - iteration) / REFIT_WINDOW
+        cost_reach = left * (self.costs[-1 - REFIT_WINDOW] - self.costs[-1])
+        shift_reach = left * abs(self.shifts[-1] - self.shifts[-1 - REFIT_WINDOW])
+        decided = (
+            self.costs[-1] - cost_reach >= self.threshold
+            and self.shifts[-1] + shift_reach <= self.angle_limit
+        )
+        return np.array([decided])
 
 
 def estimate_bundle(
@@ -322,13 +381,13 @@ def estimate_bundle(
     paper's noise level); so does a weaker prior that the principal points lie near the
     middle of the points seen and the focal lengths are of the order of their extent
     (:data:`FRAME_PRIOR`); with extra poses the fit uses the pixels alone. Where the
-    pixels refute the priors (their fit is much worse than the pixel-only refit,
-    :func:`prior_conflict`: a real camera's skew, aspect or principal point), the fit is
-    redone with weaker priors (:data:`CONFLICT_PRIOR_SCALE`). A pure rotation
-    without extra poses does not fix A's plane at infinity; the linear estimate is then
-    returned for the screw fall-back. `seed_planes` `(4,)` (working frame) are further
-    starting planes at infinity, adjusted with the searched ones, e.g. another plan's of the
-    same views.
+    pixels refute the priors (their fit is much worse than the pixel-only refit, or its
+    angle far from the refit's, :func:`prior_conflict`: a real camera's skew, aspect or
+    principal point), the fit is redone with weaker priors (:data:`CONFLICT_PRIOR_SCALE`).
+    A pure rotation without extra poses does not fix A's plane at infinity; the linear
+    estimate is then returned for the screw fall-back. `seed_planes` `(4,)` (working
+    frame) are further starting planes at infinity, adjusted with the searched ones, e.g.
+    another plan's of the same views.
     """
     G = recon.frame  # canonical frame of F: X_c = G^T X
     canonical = (recon.cameras[0] @ G, recon.cameras[1] @ G)
@@ -346,23 +405,27 @@ def estimate_bundle(
         )
     priors = fit.prior_weight > 0 or fit.frame_prior is not None
     covariance = _covariance(
-        recon, canonical, fit.model, model_parameters(fit.model), fit.prior_weight,
-        fit.frame_prior, scene_points,
+        recon, canonical, model_parameters(fit.model), fit.prior_weight, fit.frame_prior,
+        scene_points,
     )  # fmt: skip
     free = None
     if priors:
         # the refit is planned from only where the pixels fix the angle; else it only
         # serves the conflict test, and ends once that is decided
         in_full = _pixels_fix_the_angle(covariance)
-        done = None if in_full else _ConflictDecided(fit.model, recon.images.size, FREE_ITERATIONS)
+        done = (
+            None
+            if in_full
+            else _ConflictDecided(fit.model, covariance, recon.images.size, FREE_ITERATIONS)
+        )
         free = refit_without_priors(fit.model, recon.images, canonical, FREE_ITERATIONS, done)
-        if prior_conflict(fit.model, free[0]):
+        if prior_conflict(fit.model, free[0], covariance):
             weak = _adjust(recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes))
             if weak.model is not None:
                 fit, free = weak, None
                 covariance = _covariance(
-                    recon, canonical, fit.model, model_parameters(fit.model),
-                    fit.prior_weight, fit.frame_prior, scene_points,
+                    recon, canonical, model_parameters(fit.model), fit.prior_weight,
+                    fit.frame_prior, scene_points,
                 )  # fmt: skip
         elif not in_full:
             free = None

@@ -221,6 +221,7 @@ class BundleCovariance:
         nothing; near-ties with other angles widen the interval.
         """
         other = copy.copy(self)
+        other.alternative_angle_variance = 0.0
         if not len(alternatives):
             return other
         x = np.vstack([self.parameters[None], np.asarray(alternatives)])
