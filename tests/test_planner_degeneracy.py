@@ -300,3 +300,21 @@ def test_a_half_turn_is_planned_one_way_round_or_refused() -> None:
         assert any("near a half turn" in warning for warning in plan.warnings)
         errors = [np.linalg.norm(plan.views - truth, axis=-1).mean() for truth in senses]
         assert min(errors) < 10.0
+
+
+def test_the_angle_test_is_left_out_where_two_poses_do_not_fix_the_angle() -> None:
+    """A nearly planar gripper in two poses: no pixel-only angle to test the priors' against;
+    a solid one, or the same gripper with extra poses, has one."""
+    from drake_ibvs.geometry.bundle_estimator import angle_identified
+    from drake_ibvs.geometry.reconstruction import reconstruct
+
+    def reconstruction(task: PlanningTask, extra: int = 0):
+        arguments = task.plan_arguments(1.0, np.random.default_rng(7))
+        poses = [arguments["initial"], arguments["goal"], *arguments["extra_poses"][:extra]]
+        return reconstruct(np.stack(poses), arguments["calibration"])
+
+    solid = random_task(np.random.default_rng(7), num_extra_poses=2)
+    assert angle_identified(reconstruction(solid))
+    flat = _flattened(solid, 0.002, 7)
+    assert not angle_identified(reconstruction(flat))
+    assert angle_identified(reconstruction(flat, extra=2))

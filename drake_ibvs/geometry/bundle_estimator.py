@@ -18,6 +18,7 @@ from drake_ibvs.geometry.bundle_adjustment import (
     refit_without_priors,
     screen_candidates,
 )
+from drake_ibvs.geometry.degeneracy import NEAR_PLANAR_RATIO, pose_coplanarity_ratios
 from drake_ibvs.geometry.estimate import MotionEstimate, estimate_linear, fixed_plane_of_motions
 from drake_ibvs.geometry.motion import estimate_motion_linear
 from drake_ibvs.geometry.plane_search import candidate_planes
@@ -278,12 +279,23 @@ def conflict_rms(model: EuclideanModel) -> float:
     return max(by_ratio, float(np.sqrt(max(square, 0.0))))
 
 
+def angle_identified(recon: Reconstruction) -> bool:
+    """False for two poses of a gripper that is (nearly) planar at either: the pixels alone
+    do not fix the motion's upgrade then, so the pixel-only angle is no estimate to test
+    the priors' one against (:func:`angle_shift_z`); its covariance is the linearisation's
+    guess at a direction the pixels leave free."""
+    if recon.poses.shape[0] != 2:
+        return True
+    return bool(np.min(pose_coplanarity_ratios(recon)) >= NEAR_PLANAR_RATIO)
+
+
 def prior_conflict(
     model: EuclideanModel, free: EuclideanModel, covariance: BundleCovariance | None = None
 ) -> bool:
     """True if the priors' fit `model` explains the pixels much worse than `free`, the same
     fit refined on the pixels alone (:func:`conflict_rms`), or, given `model`'s
-    `covariance`, if the priors move its angle away from `free`'s (:func:`angle_shift_z`)."""
+    `covariance` (None where the angle is not identified, :func:`angle_identified`), if the
+    priors move its angle away from `free`'s (:func:`angle_shift_z`)."""
     if free.rms_px < conflict_rms(model):
         return True
     return covariance is not None and angle_shift_z(model, free, covariance) > ANGLE_SHIFT_Z
@@ -330,19 +342,22 @@ class _ConflictDecided:
     above the threshold, and the angle within its limit, even if each went on changing
     :data:`REFIT_PROJECTION` times as fast as over the last :data:`REFIT_WINDOW` steps for
     every step left. (Two poses leave the pixel-only cost slow valleys, where the refit
-    would otherwise take every one of its steps.)
+    would otherwise take every one of its steps.) Without a `covariance` the angle is not
+    tested (:func:`angle_identified`).
     """
 
     def __init__(
         self,
         model: EuclideanModel,
-        covariance: BundleCovariance,
+        covariance: BundleCovariance | None,
         pixels: int,
         iterations: int,
     ):
         self.threshold = conflict_rms(model) ** 2 * pixels / 2  # the RMS as a cost
         self.angle = _angle(model)
-        self.angle_limit = ANGLE_SHIFT_Z * angle_shift_spread(covariance)
+        self.angle_limit = (
+            np.inf if covariance is None else ANGLE_SHIFT_Z * angle_shift_spread(covariance)
+        )
         self.iterations = iterations
         self.costs: list[float] = []
         self.shifts: list[float] = []
@@ -413,13 +428,14 @@ def estimate_bundle(
         # the refit is planned from only where the pixels fix the angle; else it only
         # serves the conflict test, and ends once that is decided
         in_full = _pixels_fix_the_angle(covariance)
+        tested = covariance if angle_identified(recon) else None
         done = (
             None
             if in_full
-            else _ConflictDecided(fit.model, covariance, recon.images.size, FREE_ITERATIONS)
+            else _ConflictDecided(fit.model, tested, recon.images.size, FREE_ITERATIONS)
         )
         free = refit_without_priors(fit.model, recon.images, canonical, FREE_ITERATIONS, done)
-        if prior_conflict(fit.model, free[0], covariance):
+        if prior_conflict(fit.model, free[0], tested):
             weak = _adjust(recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes))
             if weak.model is not None:
                 fit, free = weak, None
