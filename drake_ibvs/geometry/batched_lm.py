@@ -48,7 +48,8 @@ StoppingRule = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 
 
 def _choose(better: np.ndarray, new: Jacobian, old: Jacobian) -> Jacobian:
-    """`new` for the starts where `better` `(C,)`, else `old` (Jacobians or residuals)."""
+    """`new` for the starts where `better` `(C,)`, else `old` (Jacobians, residuals or
+    parameters)."""
     if better.all():  # (most steps: no copy)
         return new
     if isinstance(new, PointBlockJacobian):
@@ -62,8 +63,6 @@ def _choose(better: np.ndarray, new: Jacobian, old: Jacobian) -> Jacobian:
 
 def _take(jacobian: Jacobian, going: np.ndarray) -> Jacobian:
     """The starts where `going` `(C,)`."""
-    if going.all():
-        return jacobian
     return jacobian.take(going) if isinstance(jacobian, PointBlockJacobian) else jacobian[going]
 
 
@@ -111,8 +110,8 @@ def _block_step(
     )
     V_inverse = np.linalg.inv(V)
     # the sums over points as one product each: (A, G, M B) matrices
-    W_flat = np.moveaxis(W, 1, 2).reshape(count, -1, num_points * block)
-    W_V_inverse = np.moveaxis(W @ V_inverse, 1, 2).reshape(W_flat.shape)
+    W_flat = W.transpose(0, 2, 1, 3).reshape(count, -1, num_points * block)
+    W_V_inverse = (W @ V_inverse).transpose(0, 2, 1, 3).reshape(W_flat.shape)
     schur = U - W_V_inverse @ np.swapaxes(W_flat, 1, 2)
     reduced_gradient = shared_gradient - W_V_inverse @ point_gradient.reshape(count, -1, 1)
     shared_step = np.linalg.solve(schur, reduced_gradient)  # (A, G, 1)
@@ -162,32 +161,35 @@ def batched_levenberg_marquardt(
     x = np.array(x, dtype=float)
     residuals, jacobian = evaluate(x, True)
     cost = np.sum(residuals**2, axis=1)
+    # the starts still going: their rows of x, and their parameters, costs and damping
+    index, current, current_cost = np.arange(len(x)), x.copy(), cost.copy()
     damping = np.full(len(x), 1e-3)
-    active = np.arange(len(x))
     for iteration in range(1, iterations + 1):
         with np.errstate(all="ignore"):
-            step = _step(jacobian, residuals, damping[active])
-            trial = x[active] - step
+            step = _step(jacobian, residuals, damping)
+            trial = current - step
             # The Jacobian comes with the trial: most steps are taken, and one call per
             # step halves the overhead of these small problems.
             trial_residuals, trial_jacobian = evaluate(trial, True)
             trial_cost = np.sum(trial_residuals**2, axis=1)
-        previous = cost[active]
-        better = np.isfinite(trial_cost) & (trial_cost < previous)
-        converged = better & (previous - trial_cost <= tolerance * previous)
-        x[active] = np.where(better[:, None], trial, x[active])
-        cost[active] = np.where(better, trial_cost, previous)
+        better = np.isfinite(trial_cost) & (trial_cost < current_cost)
+        converged = better & (current_cost - trial_cost <= tolerance * current_cost)
+        current = _choose(better, trial, current)
+        current_cost = np.where(better, trial_cost, current_cost)
         residuals = _choose(better, trial_residuals, residuals)
         jacobian = _choose(better, trial_jacobian, jacobian)
-        damping[active] = np.where(better, damping[active] / 3.0, damping[active] * 4.0)
+        damping = np.where(better, damping / 3.0, damping * 4.0)
+        x[index], cost[index] = current, current_cost
         # A step too small to move x (a start at its floating-point optimum) also ends it.
-        frozen = np.all(np.abs(step) <= 1e-14 * (np.abs(x[active]) + 1e-14), axis=1)
-        going = ~(converged | frozen | (damping[active] > max_damping))
+        frozen = np.all(np.abs(step) <= 1e-14 * (np.abs(current) + 1e-14), axis=1)
+        going = ~(converged | frozen | (damping > max_damping))
         if prune_ratio is not None:
-            going &= cost[active] <= prune_ratio * cost.min()
+            going &= current_cost <= prune_ratio * cost.min()
         if done is not None:
-            going &= ~done(iteration, x, cost)[active]
+            going &= ~done(iteration, x, cost)[index]
         if not going.any():
             break
-        active, residuals, jacobian = active[going], _take(residuals, going), _take(jacobian, going)
+        if not going.all():
+            index, current, current_cost = index[going], current[going], current_cost[going]
+            damping, residuals, jacobian = damping[going], residuals[going], _take(jacobian, going)
     return x, cost

@@ -38,6 +38,7 @@ from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 from drake_ibvs.geometry.triangulation import orient_by_first_camera
 
 _K_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2))
+_IDENTITY = np.eye(3)
 #: A fit has converged when a step lowers its cost by less than this fraction.
 FIT_TOLERANCE = 1e-4
 
@@ -180,7 +181,7 @@ class _Problem:
         """
         W = cameras @ np.swapaxes(cameras, -1, -2)  # (C, 2, 3, 3)
         w = W[..., self._prior_rows, self._prior_cols]  # (C, 2, 6): 00, 01, 11, 02, 12, 22
-        w00, w01, w11, w02, w12, w22 = np.moveaxis(w, -1, 0)
+        w00, w01, w11, w02, w12, w22 = w.transpose(2, 0, 1)
         e0, e1 = w02 / w22, w12 / w22
         n00, n01, n11 = w00 - e0 * w02, w01 - e0 * w12, w11 - e1 * w12
         trace = n00 + n11
@@ -277,7 +278,7 @@ class _Problem:
         pose_parameters = x[:, 8 : 8 + 6 * (J - 1)].reshape(C, J - 1, 6)
         points = x[:, 8 + 6 * (J - 1) :].reshape(C, M, 3)
         rotations = np.empty((C, J, 3, 3))
-        rotations[:, 0] = np.eye(3)
+        rotations[:, 0] = _IDENTITY
         derivatives = np.empty((C, J - 1, 3, 3, 3))
         for c in range(C):
             for j in range(J - 1):
@@ -285,7 +286,10 @@ class _Problem:
         Z = rotations @ np.swapaxes(points, 1, 2)[:, None]  # (C, J, 3, M)
         Z = np.swapaxes(Z, 2, 3)  # (C, J, M, 3)
         Z[:, 1:] += pose_parameters[..., None, 3:]
-        cameras = np.stack([K, self.B @ K + self.e2[None, :, None] * v[:, None, :]], axis=1)
+        cameras = np.empty((C, 2, 3, 3))
+        cameras[:, 0] = K
+        np.matmul(self.B, K, out=cameras[:, 1])
+        cameras[:, 1] += self.e2[None, :, None] * v[:, None, :]
         # (broadcast matmuls: faster than einsum on these small stacks)
         w = Z[:, :, None] @ np.swapaxes(cameras, -1, -2)[:, None]  # (C, J, 2, M, 3)
         w += self._camera_offsets[None, None, :, None]
@@ -314,9 +318,10 @@ class _Problem:
             pose_block = np.concatenate([d_Z[:, 1:] @ dZ_dr[:, :, None], d_Z[:, 1:]], axis=-1)
             pose_columns = jacobian[:, 1:, ..., 8:].reshape(C, J - 1, 2, M, 2, J - 1, 6)
             pose_index = np.arange(J - 1)
-            pose_columns[:, pose_index, :, :, :, pose_index] = np.moveaxis(pose_block, 1, 0)
+            by_pose = pose_block.transpose(1, 0, 2, 3, 4, 5)  # (J - 1, C, 2, M, 2, 6)
+            pose_columns[:, pose_index, :, :, :, pose_index] = by_pose
         point_block = d_Z @ rotations[:, :, None, None]  # (C, J, 2, M, 2, 3)
-        point_block = np.moveaxis(point_block, 3, 1).reshape(C, M, 4 * J, 3)
+        point_block = point_block.transpose(0, 3, 1, 2, 4, 5).reshape(C, M, 4 * J, 3)
         return residuals, PointBlockJacobian(shared, point_block, self._point_rows)
 
 
