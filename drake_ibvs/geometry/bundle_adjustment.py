@@ -506,7 +506,8 @@ def refit_without_priors(
 ) -> tuple[EuclideanModel, np.ndarray]:
     """`model` adjusted further on the pixels alone: the model and its `(N,)` parameters.
 
-    At most `iterations` steps, fewer where `done` (on the pixel cost) ends them."""
+    At most `iterations` steps, fewer where the stopping rule `done` (on the parameters and
+    the pixel cost) ends them."""
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
     x, _ = batched_levenberg_marquardt(
         problem.evaluate_blocks,

@@ -425,8 +425,9 @@ def estimate_bundle(
     )  # fmt: skip
     free = None
     if priors:
-        # the refit is planned from only where the pixels fix the angle; else it only
-        # serves the conflict test, and ends once that is decided
+        # the refit is planned from only where the pixels fix the angle (_unbiased, which
+        # then finds it run in full); else it only serves the conflict test, and ends once
+        # that is decided
         in_full = _pixels_fix_the_angle(covariance)
         tested = covariance if angle_identified(recon) else None
         done = (
@@ -443,8 +444,6 @@ def estimate_bundle(
                     recon, canonical, model_parameters(fit.model), fit.prior_weight,
                     fit.frame_prior, scene_points,
                 )  # fmt: skip
-        elif not in_full:
-            free = None
     finals, model = fit.finals, fit.model
     warnings = ()
     limit = POOR_FIT_RATIO * recon.epipolar_rms_px + POOR_FIT_FLOOR_PX

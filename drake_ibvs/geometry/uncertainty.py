@@ -17,6 +17,7 @@ local optima the search found, weighted by their likelihood
 from __future__ import annotations
 
 import copy
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -202,10 +203,16 @@ class BundleCovariance:
         keep = values > GAUGE_TOLERANCE * values[-1]
         return self.noise_px * vectors[:, keep] / np.sqrt(values[keep]) / scale[:, None]
 
+    @functools.cached_property
+    def _pixel_root(self) -> np.ndarray:
+        """:meth:`_root` of the pixels' normal matrix alone (the plan asks for it several
+        times: the prior tests and the choice of the fit to plan from)."""
+        return self._root(self._pixel_normal)
+
     def without_priors(self) -> BundleCovariance:
         """The covariance at the same parameters with the priors' terms left out."""
         other = copy.copy(self)
-        other.root = self._root(self._pixel_normal)
+        other.root = self._pixel_root
         return other
 
     def with_alternatives(self, alternatives: Sequence[np.ndarray]) -> BundleCovariance:
