@@ -274,7 +274,7 @@ def _bundle_problem(num_points: int, rng: np.random.Generator):
 
 
 def test_point_blocks_assemble_the_dense_jacobian_and_solve_the_same_step() -> None:
-    from drake_ibvs.geometry.batched_lm import _block_step, _dense_step
+    from drake_ibvs.geometry.batched_lm import _BlockNormalEquations, _DenseNormalEquations
 
     problem, starts = _bundle_problem(12, np.random.default_rng(1))
     residuals, blocks = problem.evaluate_blocks(starts, True)
@@ -285,8 +285,8 @@ def test_point_blocks_assemble_the_dense_jacobian_and_solve_the_same_step() -> N
     assert np.count_nonzero(np.abs(point_columns).sum(axis=-1), axis=-1).max() == 1
     damping = np.array([1e-3, 1.0, 1e3])
     np.testing.assert_allclose(
-        _block_step(blocks, residuals, damping),
-        _dense_step(dense, residuals, damping),
+        _BlockNormalEquations.of(blocks, residuals).step(damping),
+        _DenseNormalEquations.of(dense, residuals).step(damping),
         rtol=1e-7,
         atol=1e-9 * np.abs(starts).max(),
     )
@@ -306,6 +306,31 @@ def test_levenberg_marquardt_by_point_blocks_reaches_the_dense_solution(monkeypa
     start_cost = np.sum(problem.evaluate_batch(starts, False) ** 2, axis=1)
     assert np.all(dense[1] < 0.8 * start_cost)  # all three at one optimum
     assert np.ptp(dense[1]) < 1e-3 * dense[1].min()
+
+
+def test_a_staged_evaluation_builds_the_jacobian_only_for_steps_taken() -> None:
+    """The same fits as with the Jacobian at every trial, and fewer Jacobians built."""
+    from drake_ibvs.geometry import batched_lm
+
+    problem, starts = _bundle_problem(8, np.random.default_rng(5))
+    starts[0] *= 1.2  # a start far off: some of its steps are refused
+    built: list[int] = []
+
+    def staged(x):
+        residuals, jacobian_of = problem.evaluate_staged(x)
+        return residuals, lambda: built.append(len(x)) or jacobian_of()
+
+    evaluations: list[int] = []
+
+    def plain(x, with_jacobian):
+        evaluations.append(len(x))
+        return problem.evaluate_blocks(x, with_jacobian)
+
+    x, cost = batched_lm.batched_levenberg_marquardt(batched_lm.Staged(staged), starts, 40)
+    x_plain, cost_plain = batched_lm.batched_levenberg_marquardt(plain, starts, 40)
+    np.testing.assert_array_equal(x, x_plain)
+    np.testing.assert_array_equal(cost, cost_plain)
+    assert len(built) < len(evaluations)
 
 
 def test_levenberg_marquardt_ends_a_start_when_its_stopping_rule_says_so() -> None:
@@ -386,7 +411,7 @@ def test_square_pixel_prior_measures_skew_and_aspect_of_each_camera() -> None:
     square = np.array([[fx, 0.0, 150.0], [0.0, fx, 140.0], [0.0, 0.0, 1.0]])
     R = cv2.Rodrigues(np.array([0.3, -0.2, 0.5]))[0]
     cameras = np.stack([np.stack([skewed @ R, 2.5 * square @ R.T])])  # (1, 2, 3, 3)
-    residuals, _ = problem._prior(cameras, with_jacobian=False)
+    residuals, _ = problem._prior(cameras)
     trace = fx**2 + s**2 + fy**2
     expected = 2.0 * np.array([2 * s * fy / trace, (fx**2 + s**2 - fy**2) / trace, 0.0, 0.0])
     np.testing.assert_allclose(residuals[0], expected, atol=1e-12)
@@ -405,7 +430,7 @@ def test_image_frame_prior_measures_principal_point_and_focal_length() -> None:
     K = np.array([[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]])
     R = cv2.Rodrigues(np.array([-0.4, 0.1, 0.2]))[0]
     cameras = np.stack([np.stack([K @ R, 3.0 * K])])  # (1, 2, 3, 3): scale does not matter
-    residuals, _ = problem._prior(cameras, with_jacobian=False)
+    residuals, _ = problem._prior(cameras)
     for camera, terms in enumerate(residuals[0].reshape(2, 3)):
         expected = [
             5.0 * (cx - centres[camera, 0]) / 300.0,

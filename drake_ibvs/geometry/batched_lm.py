@@ -42,6 +42,20 @@ Jacobian = np.ndarray | PointBlockJacobian
 #: evaluate(x, with_jacobian): `(C, R)` residuals of `(C, N)` parameters, and with the
 #: Jacobian also its :data:`Jacobian`.
 BatchedResiduals = Callable[[np.ndarray, bool], np.ndarray | tuple[np.ndarray, Jacobian]]
+
+
+@dataclass(frozen=True)
+class Staged:
+    """Residuals first, their Jacobian only on request.
+
+    `evaluate(x)` gives the `(C, R)` residuals of `(C, N)` parameters and a function that
+    returns their :data:`Jacobian` from the values computed on the way, so a step that no
+    start takes costs only the residuals (a damped step is often refused).
+    """
+
+    evaluate: Callable[[np.ndarray], tuple[np.ndarray, Callable[[], Jacobian]]]
+
+
 #: done(iteration, x, cost): `(C,)` True for the starts that may end after `iteration` steps
 #: (1, 2, ...), given the parameters `(C, N)` and costs `(C,)` of every start so far.
 StoppingRule = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
@@ -66,59 +80,95 @@ def _take(jacobian: Jacobian, going: np.ndarray) -> Jacobian:
     return jacobian.take(going) if isinstance(jacobian, PointBlockJacobian) else jacobian[going]
 
 
-def _dense_step(jacobian: np.ndarray, residuals: np.ndarray, damping: np.ndarray) -> np.ndarray:
-    """The damped Gauss-Newton steps `(A, N)` of `(A, R, N)` Jacobians: one batched solve."""
-    transposed = np.swapaxes(jacobian, 1, 2)
-    system = transposed @ jacobian  # (A, N, N) normal equations, damped in place
-    gradient = transposed @ residuals[..., None]  # (A, N, 1)
-    index = np.arange(system.shape[1])
-    diagonal = system[:, index, index]
-    # (a floor keeps a start with a vanishing Jacobian solvable: its step is 0)
-    floor = 1e-12 * diagonal.max(axis=1, keepdims=True) + 1e-300
-    system[:, index, index] += damping[:, None] * diagonal + floor
-    return np.linalg.solve(system, gradient)[..., 0]
+@dataclass(frozen=True)
+class _DenseNormalEquations:
+    """J^T J `(A, N, N)` and J^T r `(A, N, 1)` of `(A, R, N)` Jacobians, undamped."""
+
+    system: np.ndarray
+    gradient: np.ndarray
+    diagonal: np.ndarray  # (A, N)
+    floor: np.ndarray  # (A, 1)
+
+    @classmethod
+    def of(cls, jacobian: np.ndarray, residuals: np.ndarray) -> _DenseNormalEquations:
+        transposed = np.swapaxes(jacobian, 1, 2)
+        system = transposed @ jacobian
+        gradient = transposed @ residuals[..., None]
+        index = np.arange(system.shape[1])
+        diagonal = system[:, index, index]
+        # (a floor keeps a start with a vanishing Jacobian solvable: its step is 0)
+        floor = 1e-12 * diagonal.max(axis=1, keepdims=True) + 1e-300
+        return cls(system, gradient, diagonal, floor)
+
+    def step(self, damping: np.ndarray) -> np.ndarray:
+        """The damped Gauss-Newton steps `(A, N)`: one batched solve."""
+        system = self.system.copy()
+        index = np.arange(system.shape[1])
+        system[:, index, index] += damping[:, None] * self.diagonal + self.floor
+        return np.linalg.solve(system, self.gradient)[..., 0]
 
 
-def _block_step(
-    jacobian: PointBlockJacobian, residuals: np.ndarray, damping: np.ndarray
-) -> np.ndarray:
-    """:func:`_dense_step` for a :class:`PointBlockJacobian`, the points eliminated.
+@dataclass(frozen=True)
+class _BlockNormalEquations:
+    """The normal equations [[U, W], [W^T, V]] of a :class:`PointBlockJacobian`, undamped.
 
-    The normal equations [[U, W], [W^T, V]] have V block-diagonal (one B x B block per
-    point), so the shared step solves the Schur complement U - W V^-1 W^T and each point's
-    step follows from its own block: linear in the number of points, where the dense solve
-    is cubic. The same damping and floor as the dense step, so the same step.
+    V is block-diagonal (one B x B block per point), so a step solves the Schur complement
+    U - W V^-1 W^T for the shared parameters and each point's block for its own: linear in
+    the number of points, where the dense solve is cubic. The same damping and floor as the
+    dense step, so the same step.
     """
-    shared, points = jacobian.shared, jacobian.points  # (A, R, G), (A, M, Q, B)
-    count, num_points, _, block = points.shape
-    point_residuals = residuals[:, jacobian.rows, None]  # (A, M, Q, 1)
-    shared_transposed = np.swapaxes(shared, 1, 2)
-    U = shared_transposed @ shared  # (A, G, G)
-    shared_gradient = shared_transposed @ residuals[..., None]  # (A, G, 1)
-    W = np.swapaxes(shared[:, jacobian.rows], -1, -2) @ points  # (A, M, G, B)
-    points_transposed = np.swapaxes(points, -1, -2)
-    V = points_transposed @ points  # (A, M, B, B)
-    point_gradient = points_transposed @ point_residuals  # (A, M, B, 1)
-    shared_index, block_index = np.arange(U.shape[1]), np.arange(block)
-    shared_diagonal = U[:, shared_index, shared_index]  # (A, G)
-    point_diagonal = V[..., block_index, block_index]  # (A, M, B)
-    largest = np.maximum(shared_diagonal.max(axis=1), point_diagonal.max(axis=(1, 2)))
-    floor = 1e-12 * largest + 1e-300  # (A,)
-    U[:, shared_index, shared_index] += damping[:, None] * shared_diagonal + floor[:, None]
-    V[..., block_index, block_index] += (
-        damping[:, None, None] * point_diagonal + floor[:, None, None]
-    )
-    V_inverse = np.linalg.inv(V)
-    # the sums over points as one product each: (A, G, M B) matrices
-    W_flat = W.transpose(0, 2, 1, 3).reshape(count, -1, num_points * block)
-    W_V_inverse = (W @ V_inverse).transpose(0, 2, 1, 3).reshape(W_flat.shape)
-    schur = U - W_V_inverse @ np.swapaxes(W_flat, 1, 2)
-    reduced_gradient = shared_gradient - W_V_inverse @ point_gradient.reshape(count, -1, 1)
-    shared_step = np.linalg.solve(schur, reduced_gradient)  # (A, G, 1)
-    point_step = V_inverse @ (
-        point_gradient - np.swapaxes(W, -1, -2) @ shared_step[:, None]
-    )  # (A, M, B, 1)
-    return np.concatenate([shared_step[..., 0], point_step.reshape(count, -1)], axis=1)
+
+    U: np.ndarray  # (A, G, G)
+    shared_gradient: np.ndarray  # (A, G, 1)
+    W: np.ndarray  # (A, M, G, B)
+    V: np.ndarray  # (A, M, B, B)
+    point_gradient: np.ndarray  # (A, M, B, 1)
+    shared_diagonal: np.ndarray  # (A, G)
+    point_diagonal: np.ndarray  # (A, M, B)
+    floor: np.ndarray  # (A,)
+
+    @classmethod
+    def of(cls, jacobian: PointBlockJacobian, residuals: np.ndarray) -> _BlockNormalEquations:
+        shared, points = jacobian.shared, jacobian.points  # (A, R, G), (A, M, Q, B)
+        block = points.shape[3]
+        point_residuals = residuals[:, jacobian.rows, None]  # (A, M, Q, 1)
+        shared_transposed = np.swapaxes(shared, 1, 2)
+        U = shared_transposed @ shared
+        shared_gradient = shared_transposed @ residuals[..., None]
+        W = np.swapaxes(shared[:, jacobian.rows], -1, -2) @ points
+        points_transposed = np.swapaxes(points, -1, -2)
+        V = points_transposed @ points
+        point_gradient = points_transposed @ point_residuals
+        shared_index, block_index = np.arange(U.shape[1]), np.arange(block)
+        shared_diagonal = U[:, shared_index, shared_index]
+        point_diagonal = V[..., block_index, block_index]
+        largest = np.maximum(shared_diagonal.max(axis=1), point_diagonal.max(axis=(1, 2)))
+        floor = 1e-12 * largest + 1e-300
+        return cls(U, shared_gradient, W, V, point_gradient, shared_diagonal, point_diagonal, floor)
+
+    def step(self, damping: np.ndarray) -> np.ndarray:
+        """The damped Gauss-Newton steps `(A, G + M B)`, the points eliminated."""
+        W, point_gradient = self.W, self.point_gradient
+        count, num_points, _, block = W.shape
+        U, V = self.U.copy(), self.V.copy()
+        shared_index, block_index = np.arange(U.shape[1]), np.arange(block)
+        U[:, shared_index, shared_index] += (
+            damping[:, None] * self.shared_diagonal + self.floor[:, None]
+        )
+        V[..., block_index, block_index] += (
+            damping[:, None, None] * self.point_diagonal + self.floor[:, None, None]
+        )
+        V_inverse = np.linalg.inv(V)
+        # the sums over points as one product each: (A, G, M B) matrices
+        W_flat = W.transpose(0, 2, 1, 3).reshape(count, -1, num_points * block)
+        W_V_inverse = (W @ V_inverse).transpose(0, 2, 1, 3).reshape(W_flat.shape)
+        schur = U - W_V_inverse @ np.swapaxes(W_flat, 1, 2)
+        reduced_gradient = self.shared_gradient - W_V_inverse @ point_gradient.reshape(count, -1, 1)
+        shared_step = np.linalg.solve(schur, reduced_gradient)  # (A, G, 1)
+        point_step = V_inverse @ (
+            point_gradient - np.swapaxes(W, -1, -2) @ shared_step[:, None]
+        )  # (A, M, B, 1)
+        return np.concatenate([shared_step[..., 0], point_step.reshape(count, -1)], axis=1)
 
 
 #: A :class:`PointBlockJacobian` is solved by blocks from this many starts times the cube of
@@ -126,20 +176,41 @@ def _block_step(
 #: 20 points, or 91 starts of 5, take about as long either way).
 BLOCK_SOLVE_MIN_WORK = 1e6
 
+_NormalEquations = _DenseNormalEquations | _BlockNormalEquations
 
-def _step(jacobian: Jacobian, residuals: np.ndarray, damping: np.ndarray) -> np.ndarray:
-    """The damped Gauss-Newton steps `(A, N)`, by blocks where that is faster."""
+
+def _by_blocks(jacobian: Jacobian) -> bool:
+    """Whether the steps of `jacobian` are solved by blocks (where that is faster)."""
     if not isinstance(jacobian, PointBlockJacobian):
-        return _dense_step(jacobian, residuals, damping)
+        return False
     count, _, num_shared = jacobian.shared.shape
     num_parameters = num_shared + jacobian.points.shape[1] * jacobian.points.shape[3]
-    if count * num_parameters**3 < BLOCK_SOLVE_MIN_WORK:
-        return _dense_step(jacobian.dense(), residuals, damping)
-    return _block_step(jacobian, residuals, damping)
+    return count * num_parameters**3 >= BLOCK_SOLVE_MIN_WORK
+
+
+def _normal_equations(jacobian: Jacobian, residuals: np.ndarray) -> _NormalEquations:
+    """The undamped normal equations of each start, by blocks where that is faster."""
+    if _by_blocks(jacobian):
+        return _BlockNormalEquations.of(jacobian, residuals)
+    if isinstance(jacobian, PointBlockJacobian):
+        jacobian = jacobian.dense()
+    return _DenseNormalEquations.of(jacobian, residuals)
+
+
+def _staged(evaluate: BatchedResiduals | Staged) -> Staged:
+    """`evaluate` as a :class:`Staged` evaluation (a plain one's Jacobian comes at once)."""
+    if isinstance(evaluate, Staged):
+        return evaluate
+
+    def staged(x: np.ndarray) -> tuple[np.ndarray, Callable[[], Jacobian]]:
+        residuals, jacobian = evaluate(x, True)
+        return residuals, lambda: jacobian
+
+    return Staged(staged)
 
 
 def batched_levenberg_marquardt(
-    evaluate: BatchedResiduals,
+    evaluate: BatchedResiduals | Staged,
     x: np.ndarray,
     iterations: int,
     tolerance: float = 1e-9,
@@ -156,30 +227,37 @@ def batched_levenberg_marquardt(
     for at most `iterations` steps. With `prune_ratio`, a start is also dropped once its
     cost exceeds that multiple of the best cost so far (when only the best fits matter),
     and with `done`, once that rule says so (when a decision on the cost is all that
-    matters).
+    matters). `evaluate` is :data:`BatchedResiduals` or, where the Jacobian can wait,
+    :class:`Staged`.
     """
+    staged = _staged(evaluate).evaluate
     x = np.array(x, dtype=float)
-    residuals, jacobian = evaluate(x, True)
+    residuals, jacobian_of = staged(x)
+    jacobian = jacobian_of()
     cost = np.sum(residuals**2, axis=1)
     # the starts still going: their rows of x, and their parameters, costs and damping
     index, current, current_cost = np.arange(len(x)), x.copy(), cost.copy()
     damping = np.full(len(x), 1e-3)
+    normal = None  # kept while no start takes its step: then only the damping changes
     for iteration in range(1, iterations + 1):
         with np.errstate(all="ignore"):
-            step = _step(jacobian, residuals, damping)
+            if normal is None:
+                normal = _normal_equations(jacobian, residuals)
+            step = normal.step(damping)
             trial = current - step
-            # The Jacobian comes with the trial: most steps are taken, and one call per
-            # step halves the overhead of these small problems.
-            trial_residuals, trial_jacobian = evaluate(trial, True)
+            trial_residuals, trial_jacobian_of = staged(trial)
             trial_cost = np.sum(trial_residuals**2, axis=1)
         better = np.isfinite(trial_cost) & (trial_cost < current_cost)
         converged = better & (current_cost - trial_cost <= tolerance * current_cost)
-        current = _choose(better, trial, current)
-        current_cost = np.where(better, trial_cost, current_cost)
-        residuals = _choose(better, trial_residuals, residuals)
-        jacobian = _choose(better, trial_jacobian, jacobian)
+        if better.any():
+            with np.errstate(all="ignore"):
+                jacobian = _choose(better, trial_jacobian_of(), jacobian)
+            current = _choose(better, trial, current)
+            current_cost = np.where(better, trial_cost, current_cost)
+            residuals = _choose(better, trial_residuals, residuals)
+            x[index], cost[index] = current, current_cost
+            normal = None
         damping = np.where(better, damping / 3.0, damping * 4.0)
-        x[index], cost[index] = current, current_cost
         # A step too small to move x (a start at its floating-point optimum) also ends it.
         frozen = np.all(np.abs(step) <= 1e-14 * (np.abs(current) + 1e-14), axis=1)
         going = ~(converged | frozen | (damping > max_damping))
@@ -192,4 +270,5 @@ def batched_levenberg_marquardt(
         if not going.all():
             index, current, current_cost = index[going], current[going], current_cost[going]
             damping, residuals, jacobian = damping[going], residuals[going], _take(jacobian, going)
+            normal = None  # (not taken by rows: a product's last bit depends on the batch)
     return x, cost

@@ -30,6 +30,7 @@ from scipy.optimize import minimize_scalar
 
 from drake_ibvs.geometry.batched_lm import (
     PointBlockJacobian,
+    Staged,
     StoppingRule,
     batched_levenberg_marquardt,
 )
@@ -168,8 +169,9 @@ class _Problem:
         pixel_index = np.arange(images.size).reshape(images.shape)
         self._point_rows = np.moveaxis(pixel_index, 2, 0).reshape(self.num_points, -1)
 
-    def _prior(self, cameras: np.ndarray, with_jacobian: bool):
-        """Prior residuals `(C, T)` of the `(C, 2, 3, 3)` camera parts (and `(C, T, 8)`).
+    def _prior(self, cameras: np.ndarray):
+        """Prior residuals `(C, T)` of the `(C, 2, 3, 3)` camera parts, and a function that
+        gives their Jacobian `(C, T, 8)`.
 
         For each camera C = K_c R_c the upper-left Schur complement N of W = C C^T is
         K2 K2^T, K2 = [[fx, s], [0, fy]]: the terms 2 N_01 / tr N ~ s / f (skew) and
@@ -197,13 +199,18 @@ class _Problem:
                 0.5 * np.log(trace / (2 * w22 * frame.size**2)),
             ]
         residuals = (np.stack(terms, -1) * weights).reshape(len(W), -1)  # per camera
-        if not with_jacobian:
-            return residuals, None
+        return residuals, lambda: self._prior_jacobian(cameras, e0, e1, w22, trace, skew, aspect)
+
+    def _prior_jacobian(self, cameras, e0, e1, w22, trace, skew, aspect) -> np.ndarray:
+        """The Jacobian `(C, T, 8)` of :meth:`_prior`, from its intermediate `(C, 2)` values."""
+        frame = self.frame_prior
+        square = self.prior_weight > 0
+        weights = self._prior_weights
         g = np.swapaxes(cameras[..., self._prior_columns], -1, -2)  # (C, 2, 8, 3)
         u_a, u_b = self._prior_u  # (2, 8, 6)
         d_w = u_a * g[..., self._prior_cols] + g[..., self._prior_rows] * u_b  # (C, 2, 8, 6)
         # gradients in (w00, w01, w11, w02, w12, w22) of n00, n01, n11 and of the terms
-        d_n = np.zeros(w.shape[:-1] + (3, 6))
+        d_n = np.zeros(e0.shape + (3, 6))
         d_n[..., 0, 0] = d_n[..., 1, 1] = d_n[..., 2, 2] = 1.0
         d_n[..., 0, 3], d_n[..., 0, 5] = -2 * e0, e0 * e0
         d_n[..., 1, 3], d_n[..., 1, 4], d_n[..., 1, 5] = -e1, -e0, e0 * e1
@@ -217,7 +224,7 @@ class _Problem:
                 (d_n[..., 0, :] - d_n[..., 2, :] - aspect[..., None] * d_trace) / trace,
             ]
         if frame is not None:
-            d_centre = np.zeros(w.shape[:-1] + (2, 6))
+            d_centre = np.zeros(e0.shape + (2, 6))
             d_centre[..., 0, 3] = d_centre[..., 1, 4] = 1.0 / w22
             d_centre[..., 0, 5], d_centre[..., 1, 5] = -e0 / w22, -e1 / w22
             d_focal = 0.5 * d_trace / trace
@@ -225,7 +232,7 @@ class _Problem:
             gradients += [d_centre[..., 0, :] / frame.size, d_centre[..., 1, :] / frame.size]
             gradients.append(d_focal)
         d_terms = weights[:, None] * np.stack(gradients, -2) @ np.swapaxes(d_w, -1, -2)
-        return residuals, d_terms.reshape(len(W), -1, 8)  # (C, 2, T/2, 8) per camera
+        return d_terms.reshape(len(e0), -1, 8)  # (C, 2, T/2, 8) per camera
 
     def pack(self, K, v, rotation_vectors, translations, points) -> np.ndarray:
         """The parameters `(..., N)` (K entries, v, r and t of every pose, the points) of
@@ -269,6 +276,12 @@ class _Problem:
         """:meth:`evaluate_batch` with the Jacobian by blocks, a
         :class:`~drake_ibvs.geometry.batched_lm.PointBlockJacobian` (each gripper point's
         three coordinates enter only its own 4 J pixel residuals)."""
+        residuals, jacobian_of = self.evaluate_staged(x)
+        return (residuals, jacobian_of()) if with_jacobian else residuals
+
+    def evaluate_staged(self, x: np.ndarray):
+        """The `(C, R)` residuals of `(C, N)` x, and a function that gives their Jacobian by
+        blocks (:meth:`evaluate_blocks`) from the values computed on the way."""
         C, M, J = len(x), self.num_points, self.num_poses
         K = np.zeros((C, 3, 3))
         K[:, 2, 2] = 1.0
@@ -295,19 +308,29 @@ class _Problem:
         w += self._camera_offsets[None, None, :, None]
         uv = w[..., :2] / w[..., 2:]  # (C, J, 2, M, 2)
         residuals = (uv - self.images).reshape(C, -1)
+        prior_jacobian_of = None
         if self.num_prior:
-            prior, d_prior = self._prior(cameras, with_jacobian)
+            prior, prior_jacobian_of = self._prior(cameras)
             residuals = np.concatenate([residuals, prior], axis=1)
-        if not with_jacobian:
-            return residuals
+        jacobian_of = lambda: self._jacobian(  # noqa: E731
+            points, rotations, derivatives, Z, cameras, w, uv, prior_jacobian_of
+        )
+        return residuals, jacobian_of
+
+    def _jacobian(
+        self, points, rotations, derivatives, Z, cameras, w, uv, prior_jacobian_of
+    ) -> PointBlockJacobian:
+        """The Jacobian of :meth:`evaluate_staged` from its values on the way there."""
+        C, J, _, M, _ = uv.shape
+        rows, cols = self._k_rows, self._k_cols
         d_uv = np.zeros((C, J, 2, M, 2, 3))  # d(uv)/dw
         d_uv[..., 0, 0] = d_uv[..., 1, 1] = 1.0 / w[..., 2]
         d_uv[..., 2] = -uv / w[..., 2:]
         num_prior, num_shared = self.num_prior, 8 + 6 * (J - 1)
-        shared = np.zeros((C, residuals.shape[1], num_shared))
+        pixel_rows = uv[0].size
+        shared = np.zeros((C, pixel_rows + num_prior, num_shared))
         if num_prior:
-            shared[:, -num_prior:, :8] = d_prior
-        pixel_rows = shared.shape[1] - num_prior
+            shared[:, -num_prior:, :8] = prior_jacobian_of()
         jacobian = shared[:, :pixel_rows].reshape(C, J, 2, M, 2, num_shared)
         through = d_uv @ self._sources[:, None]  # (C, J, 2, M, 2, 3)
         jacobian[..., :5] = through[..., rows] * Z[:, :, None, :, None][..., cols]
@@ -322,7 +345,7 @@ class _Problem:
             pose_columns[:, pose_index, :, :, :, pose_index] = by_pose
         point_block = d_Z @ rotations[:, :, None, None]  # (C, J, 2, M, 2, 3)
         point_block = point_block.transpose(0, 3, 1, 2, 4, 5).reshape(C, M, 4 * J, 3)
-        return residuals, PointBlockJacobian(shared, point_block, self._point_rows)
+        return PointBlockJacobian(shared, point_block, self._point_rows)
 
 
 def _invariant_conics(linear: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -470,7 +493,11 @@ def _fit_batch(
 ) -> list[EuclideanModel]:
     """Models adjusted from `(C, N)` parameter vectors by batched Levenberg-Marquardt."""
     x, cost = batched_levenberg_marquardt(
-        problem.evaluate_blocks, x, iterations, tolerance=FIT_TOLERANCE, prune_ratio=prune_ratio
+        Staged(problem.evaluate_staged),
+        x,
+        iterations,
+        tolerance=FIT_TOLERANCE,
+        prune_ratio=prune_ratio,
     )
     models = [_model(problem, p) for p, c in zip(x, cost, strict=True) if np.isfinite(c)]
     return sorted(models, key=lambda model: model.rms_px)
@@ -510,7 +537,7 @@ def refit_without_priors(
     the pixel cost) ends them."""
     problem = _Problem(cameras[1][:, :3], cameras[1][:, 3], images)
     x, _ = batched_levenberg_marquardt(
-        problem.evaluate_blocks,
+        Staged(problem.evaluate_staged),
         model_parameters(model)[None],
         iterations,
         tolerance=1e-12,
@@ -590,7 +617,9 @@ def screen_candidates(
     starts = _starts(problem, poses, images, planes, scene_points)
     if not len(starts):
         return []
-    x, cost = batched_levenberg_marquardt(problem.evaluate_blocks, starts, screen_iterations)
+    x, cost = batched_levenberg_marquardt(
+        Staged(problem.evaluate_staged), starts, screen_iterations
+    )
     order = [index for index in np.argsort(cost) if np.isfinite(cost[index])]
     admissible: list[int] = []
     for index in order:  # the best `keep` admissible fits, then the best of the others

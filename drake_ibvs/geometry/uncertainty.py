@@ -119,7 +119,7 @@ def _right_camera_jacobian(problem: _Problem, x: np.ndarray, camera: np.ndarray)
         [np.broadcast_to(K, (24, 3, 3)), moved[:, :, :3] @ K + moved[:, :, 3:] * v[None, None]],
         axis=1,
     )
-    prior, _ = problem._prior(cameras, False)
+    prior, _ = problem._prior(cameras)
     return np.vstack([jacobian, ((prior[:12] - prior[12:]) / (2 * step)).T])
 
 
