@@ -563,12 +563,18 @@ def intrinsics_implausibility(model: EuclideanModel, B: np.ndarray, e2: np.ndarr
     else:
         directions = [np.zeros(3), np.zeros(3)]
 
+    # the entries 00, 01, 11 of each conic and of its l l^T (scalars: a 1-D search)
+    entries = [
+        (omega[0, 0], omega[0, 1], omega[1, 1], d[0] * d[0], d[0] * d[1], d[1] * d[1])
+        for omega, d in zip(conics, directions, strict=True)
+    ]
+
     def terms(t: float) -> np.ndarray:
         out = []
-        for omega, direction in zip(conics, directions, strict=True):
-            moved = omega + t * np.outer(direction, direction)
-            mean = 0.5 * (moved[0, 0] + moved[1, 1])
-            out += [moved[0, 1] / mean, (moved[0, 0] - moved[1, 1]) / mean]
+        for o00, o01, o11, l00, l01, l11 in entries:
+            m00, m01, m11 = o00 + t * l00, o01 + t * l01, o11 + t * l11
+            mean = 0.5 * (m00 + m11)
+            out += [m01 / mean, (m00 - m11) / mean]
         return np.array(out)
 
     if len(model.rotations) != 2:
