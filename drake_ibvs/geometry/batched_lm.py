@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -29,12 +30,19 @@ class PointBlockJacobian:
         num_points, _, block = self.points.shape[1:]
         dense = np.zeros((count, num_rows, num_shared + block * num_points))
         dense[..., :num_shared] = self.shared
-        columns = num_shared + block * np.arange(num_points)[:, None] + np.arange(block)
-        dense[:, self.rows[:, :, None], columns[:, None, :]] = self.points
+        dense[:, self.rows[:, :, None], _point_columns(num_shared, num_points, block)] = self.points
         return dense
 
     def take(self, index: np.ndarray) -> PointBlockJacobian:
         return replace(self, shared=self.shared[index], points=self.points[index])
+
+
+@functools.cache
+def _point_columns(num_shared: int, num_points: int, block: int) -> np.ndarray:
+    """`(M, 1, B)` the columns of each point's parameters in the dense Jacobian."""
+    columns = num_shared + block * np.arange(num_points)[:, None] + np.arange(block)
+    columns.flags.writeable = False
+    return columns[:, None, :]
 
 
 #: A Jacobian as the evaluation gives it: `(C, R, N)` dense, or by blocks.
@@ -64,8 +72,6 @@ StoppingRule = Callable[[int, np.ndarray, np.ndarray], np.ndarray]
 def _choose(better: np.ndarray, new: Jacobian, old: Jacobian) -> Jacobian:
     """`new` for the starts where `better` `(C,)`, else `old` (Jacobians, residuals or
     parameters)."""
-    if better.all():  # (most steps: no copy)
-        return new
     if isinstance(new, PointBlockJacobian):
         return replace(
             new,
@@ -239,36 +245,41 @@ def batched_levenberg_marquardt(
     index, current, current_cost = np.arange(len(x)), x.copy(), cost.copy()
     damping = np.full(len(x), 1e-3)
     normal = None  # kept while no start takes its step: then only the damping changes
-    for iteration in range(1, iterations + 1):
-        with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"):  # (a trial may overflow: its cost is then inf)
+        for iteration in range(1, iterations + 1):
             if normal is None:
                 normal = _normal_equations(jacobian, residuals)
             step = normal.step(damping)
             trial = current - step
             trial_residuals, trial_jacobian_of = staged(trial)
-            trial_cost = np.sum(trial_residuals**2, axis=1)
-        better = np.isfinite(trial_cost) & (trial_cost < current_cost)
-        converged = better & (current_cost - trial_cost <= tolerance * current_cost)
-        if better.any():
-            with np.errstate(all="ignore"):
-                jacobian = _choose(better, trial_jacobian_of(), jacobian)
-            current = _choose(better, trial, current)
-            current_cost = np.where(better, trial_cost, current_cost)
-            residuals = _choose(better, trial_residuals, residuals)
-            x[index], cost[index] = current, current_cost
-            normal = None
-        damping = np.where(better, damping / 3.0, damping * 4.0)
-        # A step too small to move x (a start at its floating-point optimum) also ends it.
-        frozen = np.all(np.abs(step) <= 1e-14 * (np.abs(current) + 1e-14), axis=1)
-        going = ~(converged | frozen | (damping > max_damping))
-        if prune_ratio is not None:
-            going &= current_cost <= prune_ratio * cost.min()
-        if done is not None:
-            going &= ~done(iteration, x, cost)[index]
-        if not going.any():
-            break
-        if not going.all():
-            index, current, current_cost = index[going], current[going], current_cost[going]
-            damping, residuals, jacobian = damping[going], residuals[going], _take(jacobian, going)
-            normal = None  # (not taken by rows: a product's last bit depends on the batch)
+            trial_cost = (trial_residuals**2).sum(axis=1)
+            better = np.isfinite(trial_cost) & (trial_cost < current_cost)
+            converged = better & (current_cost - trial_cost <= tolerance * current_cost)
+            if better.any():
+                trial_jacobian = trial_jacobian_of()
+                if better.all():  # (most steps: no copies)
+                    jacobian, residuals = trial_jacobian, trial_residuals
+                    current, current_cost = trial, trial_cost
+                else:
+                    jacobian = _choose(better, trial_jacobian, jacobian)
+                    residuals = _choose(better, trial_residuals, residuals)
+                    current = _choose(better, trial, current)
+                    current_cost = np.where(better, trial_cost, current_cost)
+                x[index], cost[index] = current, current_cost
+                normal = None
+            damping = np.where(better, damping / 3.0, damping * 4.0)
+            # A step too small to move x (a start at its floating-point optimum) also ends it.
+            frozen = (np.abs(step) <= 1e-14 * (np.abs(current) + 1e-14)).all(axis=1)
+            going = ~(converged | frozen | (damping > max_damping))
+            if prune_ratio is not None:
+                going &= current_cost <= prune_ratio * cost.min()
+            if done is not None:
+                going &= ~done(iteration, x, cost)[index]
+            if not going.any():
+                break
+            if not going.all():
+                index, current, current_cost = index[going], current[going], current_cost[going]
+                damping, residuals = damping[going], residuals[going]
+                jacobian = _take(jacobian, going)
+                normal = None  # (not taken by rows: a product's last bit depends on the batch)
     return x, cost

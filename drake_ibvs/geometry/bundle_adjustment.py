@@ -88,12 +88,6 @@ class EuclideanModel:
         return np.column_stack([Z, np.ones(len(Z))]) @ self.upgrade_inverse.T
 
 
-def _rodrigues(rotation_vector: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """R `(3, 3)` and dR/dr `(3, 3, 3)` (derivative index first)."""
-    R, jacobian = cv2.Rodrigues(rotation_vector)
-    return R, jacobian.reshape(3, 3, 3)
-
-
 @dataclass(frozen=True)
 class ImageFramePrior:
     """A weak prior on where the cameras' principal points and focal lengths lie.
@@ -153,6 +147,10 @@ class _Problem:
         self._k_rows, self._k_cols = np.array(_K_ENTRIES).T
         self._sources = np.stack([np.eye(3), B])  # dC/dK_ij = S[:, i] e_j^T, left and right
         self._camera_offsets = np.stack([np.zeros(3), e2])  # (2, 3)
+        # (the same, shaped to broadcast in evaluate_staged)
+        self._e2_column, self._offsets_by_camera = e2[:, None], self._camera_offsets[:, None]
+        self._sources_by_camera = self._sources[:, None]
+        self._pose_index = np.arange(self.num_poses - 1)
         # d(camera 3x3 part)/d(K_ij or v_l) = u g^T, u constant, g a column of the part:
         # u = S[:, i], g = column j for K_ij; u = e' (right camera only), g = column l for v_l
         directions = np.zeros((2, 8, 3))
@@ -191,14 +189,14 @@ class _Problem:
         frame = self.frame_prior
         square = self.prior_weight > 0
         weights = self._prior_weights
-        terms = [skew, aspect] if square else []
+        terms = np.empty(e0.shape + weights.shape)  # (C, 2, T / 2)
+        if square:
+            terms[..., 0], terms[..., 1] = skew, aspect
         if frame is not None:
-            terms += [
-                (e0 - frame.centres[:, 0]) / frame.size,
-                (e1 - frame.centres[:, 1]) / frame.size,
-                0.5 * np.log(trace / (2 * w22 * frame.size**2)),
-            ]
-        residuals = (np.stack(terms, -1) * weights).reshape(len(W), -1)  # per camera
+            terms[..., -3] = (e0 - frame.centres[:, 0]) / frame.size
+            terms[..., -2] = (e1 - frame.centres[:, 1]) / frame.size
+            terms[..., -1] = 0.5 * np.log(trace / (2 * w22 * frame.size**2))
+        residuals = (terms * weights).reshape(len(W), -1)  # per camera
         return residuals, lambda: self._prior_jacobian(cameras, e0, e1, w22, trace, skew, aspect)
 
     def _prior_jacobian(self, cameras, e0, e1, w22, trace, skew, aspect) -> np.ndarray:
@@ -217,21 +215,21 @@ class _Problem:
         d_n[..., 2, 4], d_n[..., 2, 5] = -2 * e1, e1 * e1
         d_trace = d_n[..., 0, :] + d_n[..., 2, :]
         trace = trace[..., None]
-        gradients = []
+        gradients = np.empty(e0.shape + (len(weights), 6))  # (C, 2, T / 2, 6)
         if square:
-            gradients += [
-                (2 * d_n[..., 1, :] - skew[..., None] * d_trace) / trace,
-                (d_n[..., 0, :] - d_n[..., 2, :] - aspect[..., None] * d_trace) / trace,
-            ]
+            skew_gradient = 2 * d_n[..., 1, :] - skew[..., None] * d_trace
+            np.divide(skew_gradient, trace, out=gradients[..., 0, :])
+            aspect_gradient = d_n[..., 0, :] - d_n[..., 2, :] - aspect[..., None] * d_trace
+            np.divide(aspect_gradient, trace, out=gradients[..., 1, :])
         if frame is not None:
-            d_centre = np.zeros(e0.shape + (2, 6))
-            d_centre[..., 0, 3] = d_centre[..., 1, 4] = 1.0 / w22
-            d_centre[..., 0, 5], d_centre[..., 1, 5] = -e0 / w22, -e1 / w22
-            d_focal = 0.5 * d_trace / trace
-            d_focal[..., 5] -= 0.5 / w22
-            gradients += [d_centre[..., 0, :] / frame.size, d_centre[..., 1, :] / frame.size]
-            gradients.append(d_focal)
-        d_terms = weights[:, None] * np.stack(gradients, -2) @ np.swapaxes(d_w, -1, -2)
+            centre, focal = gradients[..., -3:-1, :], gradients[..., -1, :]
+            centre[...] = 0.0
+            centre[..., 0, 3] = centre[..., 1, 4] = 1.0 / w22 / frame.size
+            centre[..., 0, 5] = -e0 / w22 / frame.size
+            centre[..., 1, 5] = -e1 / w22 / frame.size
+            np.divide(0.5 * d_trace, trace, out=focal)
+            focal[..., 5] -= 0.5 / w22
+        d_terms = weights[:, None] * gradients @ np.swapaxes(d_w, -1, -2)
         return d_terms.reshape(len(e0), -1, 8)  # (C, 2, T/2, 8) per camera
 
     def pack(self, K, v, rotation_vectors, translations, points) -> np.ndarray:
@@ -290,22 +288,24 @@ class _Problem:
         v = x[:, 5:8]
         pose_parameters = x[:, 8 : 8 + 6 * (J - 1)].reshape(C, J - 1, 6)
         points = x[:, 8 + 6 * (J - 1) :].reshape(C, M, 3)
+        moved = np.empty((C * (J - 1), 3, 3))
+        derivatives = np.empty((C * (J - 1), 3, 9))  # dR/dr, derivative index first
+        for k, rotation_vector in enumerate(pose_parameters[..., :3].reshape(-1, 3)):
+            moved[k], derivatives[k] = cv2.Rodrigues(rotation_vector)
         rotations = np.empty((C, J, 3, 3))
         rotations[:, 0] = _IDENTITY
-        derivatives = np.empty((C, J - 1, 3, 3, 3))
-        for c in range(C):
-            for j in range(J - 1):
-                rotations[c, j + 1], derivatives[c, j] = _rodrigues(pose_parameters[c, j, :3])
+        rotations[:, 1:] = moved.reshape(C, J - 1, 3, 3)
+        derivatives = derivatives.reshape(C, J - 1, 3, 3, 3)
         Z = rotations @ np.swapaxes(points, 1, 2)[:, None]  # (C, J, 3, M)
         Z = np.swapaxes(Z, 2, 3)  # (C, J, M, 3)
         Z[:, 1:] += pose_parameters[..., None, 3:]
         cameras = np.empty((C, 2, 3, 3))
         cameras[:, 0] = K
         np.matmul(self.B, K, out=cameras[:, 1])
-        cameras[:, 1] += self.e2[None, :, None] * v[:, None, :]
+        cameras[:, 1] += self._e2_column * v[:, None, :]
         # (broadcast matmuls: faster than einsum on these small stacks)
         w = Z[:, :, None] @ np.swapaxes(cameras, -1, -2)[:, None]  # (C, J, 2, M, 3)
-        w += self._camera_offsets[None, None, :, None]
+        w += self._offsets_by_camera
         uv = w[..., :2] / w[..., 2:]  # (C, J, 2, M, 2)
         residuals = (uv - self.images).reshape(C, -1)
         prior_jacobian_of = None
@@ -332,7 +332,7 @@ class _Problem:
         if num_prior:
             shared[:, -num_prior:, :8] = prior_jacobian_of()
         jacobian = shared[:, :pixel_rows].reshape(C, J, 2, M, 2, num_shared)
-        through = d_uv @ self._sources[:, None]  # (C, J, 2, M, 2, 3)
+        through = d_uv @ self._sources_by_camera  # (C, J, 2, M, 2, 3)
         jacobian[..., :5] = through[..., rows] * Z[:, :, None, :, None][..., cols]
         jacobian[:, :, 1, :, :, 5:8] = (d_uv[:, :, 1] @ self.e2)[..., None] * Z[:, :, :, None]
         d_Z = d_uv @ cameras[:, None, :, None]  # (C, J, 2, M, 2, 3)
@@ -340,7 +340,7 @@ class _Problem:
             dZ_dr = np.einsum("cjkab,cmb->cjmak", derivatives, points)  # (C, J-1, M, 3, 3)
             pose_block = np.concatenate([d_Z[:, 1:] @ dZ_dr[:, :, None], d_Z[:, 1:]], axis=-1)
             pose_columns = jacobian[:, 1:, ..., 8:].reshape(C, J - 1, 2, M, 2, J - 1, 6)
-            pose_index = np.arange(J - 1)
+            pose_index = self._pose_index
             by_pose = pose_block.transpose(1, 0, 2, 3, 4, 5)  # (J - 1, C, 2, M, 2, 6)
             pose_columns[:, pose_index, :, :, :, pose_index] = by_pose
         point_block = d_Z @ rotations[:, :, None, None]  # (C, J, 2, M, 2, 3)
