@@ -313,7 +313,7 @@ def test_a_staged_evaluation_builds_the_jacobian_only_for_steps_taken() -> None:
     from drake_ibvs.geometry import batched_lm
 
     problem, starts = _bundle_problem(8, np.random.default_rng(5))
-    starts[0] *= 1.2  # a start far off: some of its steps are refused
+    starts = 2.0 * starts[:1]  # one start far off: some of its steps are refused
     built: list[int] = []
 
     def staged(x):
