@@ -201,10 +201,20 @@ def _correspondences(initial, goal, calibration, extra_poses) -> tuple[np.ndarra
 
 
 def _plan_pinhole(
-    initial, goal, calibration, extra_poses, views, knot_index, method, seed_plan=None
+    initial,
+    goal,
+    calibration,
+    extra_poses,
+    views,
+    knot_index,
+    method,
+    seed_plan=None,
+    half_turn: bool = True,
 ) -> PlanResult:
     """:func:`plan_trajectory` of pinhole pixels; `seed_plan`, a plan of the same gripper
-    points in another frame, adds its plane at infinity to the bundle's starts."""
+    points in another frame, adds its plane at infinity to the bundle's starts. With
+    `half_turn` False the plan is not yet checked for a half turn (:func:`_check_half_turn`,
+    for a plan still to be compared with another)."""
     initial = as_stereo_points(initial, "initial")
     num_points = initial.shape[1]
     goal = as_stereo_points(goal, "goal", num_points)
@@ -239,6 +249,13 @@ def _plan_pinhole(
     object.__setattr__(result, "views", synthesized)
     object.__setattr__(result, "knot_points", synthesized[:, :, knot_index])
     _attach_uncertainty(result, result._estimate, np.arange(views + 1) / views)
+    if half_turn:
+        _check_half_turn(result)
+    return result
+
+
+def _check_half_turn(result: PlanResult) -> None:
+    """Refuse `result` near a half turn, or add the warning (:func:`check_half_turn`)."""
     half_turn = check_half_turn(
         result.rotation_angle,
         result._screw.kind,
@@ -247,7 +264,6 @@ def _plan_pinhole(
         result._estimate.fit_rms_px,
     )
     object.__setattr__(result, "warnings", result.warnings + tuple(half_turn))
-    return result
 
 
 def _plan_undistorted(
@@ -256,7 +272,8 @@ def _plan_undistorted(
     """:func:`plan_trajectory` with the division model's distortion removed first.
 
     The raw pixels are planned first (a refusal there only leaves the lens plan without a
-    seed and a comparison); the lens plan's refusal is the answer.
+    seed and a comparison); the lens plan's refusal is the answer, but for a half turn,
+    which is judged on the plan kept (a lens fit that missed may turn the wrong way).
     """
     try:
         width, height = (int(v) for v in image_size)
@@ -283,13 +300,15 @@ def _plan_undistorted(
         lens_free = None
     result = _plan_pinhole(
         ideal(initial), ideal(goal), ideal(calibration), [ideal(p) for p in extra],
-        views, knot_index, method, lens_free,
+        views, knot_index, method, lens_free, half_turn=False,
     )  # fmt: skip
     seen = distort_division(result.views, k, (width, height))
     object.__setattr__(result, "views", seen)
     object.__setattr__(result, "knot_points", seen[:, :, knot_index])
     object.__setattr__(result, "distortion", k)
     keep_lens, warnings = compare_lens_plans(result, lens_free, k)
+    if keep_lens:
+        _check_half_turn(result)
     warnings = check_planar_in_one_pose(result._reconstruction) + warnings
     chosen = result if keep_lens else lens_free
     object.__setattr__(chosen, "warnings", chosen.warnings + tuple(warnings))
