@@ -129,12 +129,15 @@ def test_the_angle_shift_is_measured_against_the_spread_of_the_difference() -> N
 
 
 def test_priors_that_bend_a_critical_motion_are_found_by_the_angle() -> None:
-    """A turntable seen by a camera with pixels 1.4 times as tall as wide: the square-pixel
-    prior moves the angle along the critical motion's flat direction, where the pixels
-    barely pay for it. The cost test misses it; the angle test sees a move of about five
-    standard deviations, and the weakened priors' plan is much closer to the truth."""
-    task = turntable_task(np.random.default_rng([11, 1]), aspect=1.4, skew=-0.024)
-    arguments = task.plan_arguments(0.5, np.random.default_rng([12, 1]))
+    """A turntable seen by a camera with pixels 1.4 times as tall as wide and its principal
+    point up to 80 px off the middle: the priors move the angle along the critical motion's
+    flat direction, where the pixels barely pay for it. The cost test misses it; the angle
+    test sees a move of 3.5 standard deviations, and the weakened priors' plan is much
+    closer to the truth."""
+    task = turntable_task(
+        np.random.default_rng([11, 14]), aspect=1.4, skew=-0.024, principal_jitter=80.0
+    )
+    arguments = task.plan_arguments(0.5, np.random.default_rng([12, 14]))
     seen: list[tuple[bool, float]] = []
     test = bundle_estimator.prior_conflict
 
@@ -155,7 +158,7 @@ def test_priors_that_bend_a_critical_motion_are_found_by_the_angle() -> None:
 
 
 def test_the_refit_for_the_test_alone_ends_once_the_test_is_decided(monkeypatch) -> None:
-    """Two poses of five points: the pixel-only refit drifts down a slow valley for all of
+    """Two poses of five points: the pixel-only refit drifts down a slow valley for most of
     its steps; where it only serves the test, it ends as soon as the answer is fixed, and
     the answer is the same as after every step."""
     from drake_ibvs.geometry import bundle_adjustment
@@ -173,7 +176,7 @@ def test_the_refit_for_the_test_alone_ends_once_the_test_is_decided(monkeypatch)
 
     monkeypatch.setattr(bundle_estimator, "refit_without_priors", counting)
     seen = _conflicts(monkeypatch)
-    decided = []
+    decided, full_steps = [], []
     for seed in range(3):
         task = random_task(np.random.default_rng([5, seed]))
         arguments = task.plan_arguments(1.0, np.random.default_rng([6, seed]))
@@ -186,9 +189,11 @@ def test_the_refit_for_the_test_alone_ends_once_the_test_is_decided(monkeypatch)
             steps.clear()
             seen.clear()
             full = plan_trajectory(**arguments)
-            assert steps[0] == bundle_estimator.FREE_ITERATIONS and seen[0] == decided[-1][1]
+            assert steps[0] >= decided[-1][0] and seen[0] == decided[-1][1]
+            full_steps.append(steps[0])
         np.testing.assert_array_equal(plan.views, full.views)
     assert max(step for step, _ in decided) < bundle_estimator.FREE_ITERATIONS / 2
+    assert max(full_steps) > bundle_estimator.FREE_ITERATIONS / 2
 
 
 class _Never:

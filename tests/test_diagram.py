@@ -353,10 +353,10 @@ def test_command_bad_controller_options_are_clear_errors(option, message, capsys
 
 @pytest.mark.parametrize("threshold, converges", [(None, False), (25.0, True)])
 def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
-    """random-110: the Broyden J loses the planned track and the features leave the image;
+    """random-124: the Broyden J loses the planned track and the features leave the image;
     with re-exploration the controller runs the moves again (the planner holds s*(t), the
     estimator refits J) and the run converges in view."""
-    task = load_task("random-110")
+    task = load_task("random-124")
     task = task.replace(
         exploration=dataclasses.replace(task.exploration, reexplore_tracking_error_px=threshold)
     )
@@ -369,6 +369,6 @@ def test_reexploration_keeps_a_lost_track_in_view(threshold, converges):
 
 
 def test_command_says_when_the_run_reexplored(capsys):
-    assert simulate_command.run(_parse(["random-110", "--jacobian", "broyden"])) == 0
+    assert simulate_command.run(_parse(["random-124", "--jacobian", "broyden"])) == 0
     err = capsys.readouterr().err
     assert "converged in view" in err and "after 1 re-exploration(s)" in err

@@ -145,23 +145,26 @@ def test_the_exact_jacobian_at_the_wrist_singularity_stays_bounded_and_ends_sing
 
 
 def test_a_stall_short_of_the_goal_after_a_dropout_is_explored_away(tmp_path, capsys):
-    """paper-case2 after the dropout of two LEDs: the arm stops short of the goal along the
-    wrist (the estimated J is wrong there) with a few px of error. The stall test re-explores
-    and the run converges, and says so; without it the arm is still short at 35 s."""
+    """paper-case2 after two LEDs drop out of the left image (noise seed 2): the arm stops
+    short of the goal with a few px of error (the estimated J is wrong there). The stall
+    test re-explores and the run converges, and says so; without it the arm is still short
+    at 35 s."""
     parser = argparse.ArgumentParser()
     simulate_command.add_arguments(parser)
     summary_path = tmp_path / "summary.json"
-    argv = ["paper-case2", "--jacobian", "broyden", "--drop-features", "2", "--duration", "35"]
+    argv = ["paper-case2", "--jacobian", "broyden", "--drop-features", "2"]
+    argv += ["--drop-camera", "left", "--seed", "2", "--duration", "35"]
     assert simulate_command.run(parser.parse_args([*argv, "--json", str(summary_path)])) == 0
     message = capsys.readouterr().err  # the run's one-line account
     assert re.search(r"converged: .*\(\d after a stall short of the goal\)", message), message
     summary = json.loads(summary_path.read_text())
-    assert not summary["fov_exit"] and summary["final_joint_error_rad"] < 0.1
+    assert not summary["fov_exit"] and summary["final_joint_error_rad"] < 0.05
     overrides = {
         **BROYDEN,
-        "faults": [{"kind": "dropout", "count": 2, "duration": 1.0}],
+        "features": {"seed": 2},
+        "faults": [{"kind": "dropout", "count": 2, "duration": 1.0, "cameras": "left"}],
         "exploration": {"reexplore_stall_error_px": None},
     }
     without = simulate("paper-case2", overrides=overrides, duration=35.0)
     assert without.status == "timeout" and without.details["stall_reexplorations"] == 0
-    assert without.final_joint_error_rad > 0.2
+    assert without.final_joint_error_rad > 0.1 and without.final_image_error_px > 2.0

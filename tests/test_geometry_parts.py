@@ -284,12 +284,17 @@ def test_point_blocks_assemble_the_dense_jacobian_and_solve_the_same_step() -> N
     point_columns = dense[:, : problem.images.size, 14:].reshape(3, -1, 12, 3)
     assert np.count_nonzero(np.abs(point_columns).sum(axis=-1), axis=-1).max() == 1
     damping = np.array([1e-3, 1.0, 1e3])
-    np.testing.assert_allclose(
+    (block_step, block_fall), (dense_step, dense_fall) = (
         _BlockNormalEquations.of(blocks, residuals).step(damping),
         _DenseNormalEquations.of(dense, residuals).step(damping),
-        rtol=1e-7,
-        atol=1e-9 * np.abs(starts).max(),
     )
+    np.testing.assert_allclose(block_step, dense_step, rtol=1e-7, atol=1e-9 * np.abs(starts).max())
+    # the predicted fall is |r|^2 - |r - J step|^2 of the linearisation
+    linearised = residuals - (dense @ dense_step[..., None])[..., 0]
+    exact_fall = np.sum(residuals**2, axis=1) - np.sum(linearised**2, axis=1)
+    np.testing.assert_allclose(dense_fall, exact_fall, rtol=1e-6)
+    np.testing.assert_allclose(block_fall, dense_fall, rtol=1e-6)
+    assert np.all(dense_fall > 0)
 
 
 def test_levenberg_marquardt_by_point_blocks_reaches_the_dense_solution(monkeypatch) -> None:

@@ -86,7 +86,10 @@ def test_a_planar_gripper_with_extra_poses_plans_right_through_the_lens() -> Non
 def test_a_lens_fit_worse_than_the_pinhole_one_falls_back_with_a_warning(
     tmp_path, capsys
 ) -> None:
-    arguments, size, truth = _pair(6, 8, 6)
+    """Poses 7 -> 8 (106.5 deg) with six extra poses: the lens model's search ends in a poor
+    fit that turns 177.9 deg, which would be refused as a half turn; the pinhole plan is
+    kept, with a warning, and its turn is right."""
+    arguments, size, truth = _pair(7, 8, 6)
     plan = plan_trajectory(**arguments, image_size=size)
     pinhole = plan_trajectory(**arguments)
     assert any("with the lens model (division k = -0.159)" in w for w in plan.warnings)

@@ -106,12 +106,15 @@ class _DenseNormalEquations:
         floor = 1e-12 * diagonal.max(axis=1, keepdims=True) + 1e-300
         return cls(system, gradient, diagonal, floor)
 
-    def step(self, damping: np.ndarray) -> np.ndarray:
-        """The damped Gauss-Newton steps `(A, N)`: one batched solve."""
+    def step(self, damping: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The damped Gauss-Newton steps `(A, N)` (one batched solve) and the falls of the
+        cost they are predicted to give `(A,)` (:func:`_predicted_fall`)."""
         system = self.system.copy()
         index = np.arange(system.shape[1])
-        system[:, index, index] += damping[:, None] * self.diagonal + self.floor
-        return np.linalg.solve(system, self.gradient)[..., 0]
+        added = damping[:, None] * self.diagonal + self.floor
+        system[:, index, index] += added
+        step = np.linalg.solve(system, self.gradient)[..., 0]
+        return step, _predicted_fall(step, self.gradient[..., 0], added)
 
 
 @dataclass(frozen=True)
@@ -152,18 +155,17 @@ class _BlockNormalEquations:
         floor = 1e-12 * largest + 1e-300
         return cls(U, shared_gradient, W, V, point_gradient, shared_diagonal, point_diagonal, floor)
 
-    def step(self, damping: np.ndarray) -> np.ndarray:
-        """The damped Gauss-Newton steps `(A, G + M B)`, the points eliminated."""
+    def step(self, damping: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The damped Gauss-Newton steps `(A, G + M B)`, the points eliminated, and their
+        predicted falls of the cost `(A,)`."""
         W, point_gradient = self.W, self.point_gradient
         count, num_points, _, block = W.shape
         U, V = self.U.copy(), self.V.copy()
         shared_index, block_index = np.arange(U.shape[1]), np.arange(block)
-        U[:, shared_index, shared_index] += (
-            damping[:, None] * self.shared_diagonal + self.floor[:, None]
-        )
-        V[..., block_index, block_index] += (
-            damping[:, None, None] * self.point_diagonal + self.floor[:, None, None]
-        )
+        shared_added = damping[:, None] * self.shared_diagonal + self.floor[:, None]
+        point_added = damping[:, None, None] * self.point_diagonal + self.floor[:, None, None]
+        U[:, shared_index, shared_index] += shared_added
+        V[..., block_index, block_index] += point_added
         V_inverse = np.linalg.inv(V)
         # the sums over points as one product each: (A, G, M B) matrices
         W_flat = W.transpose(0, 2, 1, 3).reshape(count, -1, num_points * block)
@@ -174,9 +176,23 @@ class _BlockNormalEquations:
         point_step = V_inverse @ (
             point_gradient - np.swapaxes(W, -1, -2) @ shared_step[:, None]
         )  # (A, M, B, 1)
-        return np.concatenate([shared_step[..., 0], point_step.reshape(count, -1)], axis=1)
+        step = np.concatenate([shared_step[..., 0], point_step.reshape(count, -1)], axis=1)
+        gradient = np.concatenate(
+            [self.shared_gradient[..., 0], point_gradient.reshape(count, -1)], axis=1
+        )
+        added = np.concatenate([shared_added, point_added.reshape(count, -1)], axis=1)
+        return step, _predicted_fall(step, gradient, added)
 
 
+def _predicted_fall(step: np.ndarray, gradient: np.ndarray, added: np.ndarray) -> np.ndarray:
+    """`(A,)` the fall of the cost that the linearisation predicts for the `(A, N)` steps of
+    the damped system (J^T J + D) step = J^T r, D = diag(`added`): |r|^2 - |r - J step|^2,
+    which is step^T J^T r + step^T D step."""
+    return np.sum(step * gradient, axis=1) + np.sum(added * step**2, axis=1)
+
+
+#: The damping of the first step, relative to the diagonal of the normal equations.
+INITIAL_DAMPING = 1e-3
 #: A :class:`PointBlockJacobian` is solved by blocks from this many starts times the cube of
 #: the parameter count on (below, the dense solve's fewer calls are faster: one start of
 #: 20 points, or 91 starts of 5, take about as long either way).
@@ -243,18 +259,20 @@ def batched_levenberg_marquardt(
     cost = np.sum(residuals**2, axis=1)
     # the starts still going: their rows of x, and their parameters, costs and damping
     index, current, current_cost = np.arange(len(x)), x.copy(), cost.copy()
-    damping = np.full(len(x), 1e-3)
+    damping, growth = np.full(len(x), INITIAL_DAMPING), np.full(len(x), 2.0)
     normal = None  # kept while no start takes its step: then only the damping changes
     with np.errstate(all="ignore"):  # (a trial may overflow: its cost is then inf)
         for iteration in range(1, iterations + 1):
             if normal is None:
                 normal = _normal_equations(jacobian, residuals)
-            step = normal.step(damping)
+            step, predicted = normal.step(damping)
             trial = current - step
             trial_residuals, trial_jacobian_of = staged(trial)
             trial_cost = (trial_residuals**2).sum(axis=1)
-            better = np.isfinite(trial_cost) & (trial_cost < current_cost)
-            converged = better & (current_cost - trial_cost <= tolerance * current_cost)
+            fall = current_cost - trial_cost
+            gain = fall / predicted
+            better = np.isfinite(trial_cost) & (fall > 0)
+            converged = better & (fall <= tolerance * current_cost)
             if better.any():
                 trial_jacobian = trial_jacobian_of()
                 if better.all():  # (most steps: no copies)
@@ -267,7 +285,13 @@ def batched_levenberg_marquardt(
                     current_cost = np.where(better, trial_cost, current_cost)
                 x[index], cost[index] = current, current_cost
                 normal = None
-            damping = np.where(better, damping / 3.0, damping * 4.0)
+            # Nielsen's update (Madsen, Nielsen & Tingleff, "Methods for non-linear least
+            # squares problems", 2004, sec. 3.2): a step the linearisation predicted well
+            # (gain near 1) lowers the damping threefold, a poorer one less; each refusal
+            # in a row raises it twice as much as the last.
+            shrink = np.maximum(1.0 / 3.0, 1.0 - (2.0 * gain.clip(0.0, 1.0) - 1.0) ** 3)
+            damping = np.where(better, damping * shrink, damping * growth)
+            growth = np.where(better, 2.0, 2.0 * growth)
             # A step too small to move x (a start at its floating-point optimum) also ends it.
             frozen = (np.abs(step) <= 1e-14 * (np.abs(current) + 1e-14)).all(axis=1)
             going = ~(converged | frozen | (damping > max_damping))
@@ -279,7 +303,7 @@ def batched_levenberg_marquardt(
                 break
             if not going.all():
                 index, current, current_cost = index[going], current[going], current_cost[going]
-                damping, residuals = damping[going], residuals[going]
+                damping, growth, residuals = damping[going], growth[going], residuals[going]
                 jacobian = _take(jacobian, going)
                 normal = None  # (not taken by rows: a product's last bit depends on the batch)
     return x, cost

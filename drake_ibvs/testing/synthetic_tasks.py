@@ -845,6 +845,7 @@ def turntable_task(
     max_tries: int = 2000,
     aspect: float = 1.0,
     skew: float = 0.0,
+    principal_jitter: float = 5.0,
 ) -> PlanningTask:
     """An object on a turntable seen by :func:`turntable_rig`: a critical motion.
 
@@ -857,7 +858,8 @@ def turntable_task(
     either sense), each extra pose by ``extra_pose_rotation_deg``. Calibration: static
     points uniform in the work volume. The task's kind is "turntable" and its motion a pure
     rotation (the ground truth of :meth:`PlanningTask.true_points` follows the arcs, "screw",
-    without extra poses). ``aspect`` and ``skew`` shape the camera (:func:`turntable_rig`).
+    without extra poses). ``aspect``, ``skew`` and ``principal_jitter`` shape the camera
+    (:func:`turntable_rig`).
     """
     if isinstance(num_points, tuple):
         num_points = int(rng.integers(num_points[0], num_points[1] + 1))
@@ -867,7 +869,9 @@ def turntable_task(
         raise DrakeIbvsError("rotation_deg must be (low, high) with 0 < low <= high <= 180")
     axis = np.array([0.0, 1.0, 0.0])
     for _ in range(max_tries):
-        rig = turntable_rig(rng, margin=margin, aspect=aspect, skew=skew)
+        rig = turntable_rig(
+            rng, margin=margin, aspect=aspect, skew=skew, principal_jitter=principal_jitter
+        )
         offset = rng.uniform(-0.05, 0.05, 3)
         offset[1] = rng.uniform(-0.1, 0.1)
         points = rng.uniform(-object_size / 2, object_size / 2, (num_points, 3)) + offset
