@@ -39,6 +39,9 @@ from drake_ibvs.geometry.plane_search import nearest_rotation_conjugates
 from drake_ibvs.geometry.triangulation import orient_by_first_camera
 
 _K_ENTRIES = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2))
+#: Where the first motion's rotation vector r_1 lies in the parameters of :class:`_Problem`
+#: (after the five entries of K and the three of v).
+FIRST_ROTATION = slice(8, 11)
 _IDENTITY = np.eye(3)
 #: A fit has converged when a step lowers its cost by less than this fraction.
 FIT_TOLERANCE = 1e-4
@@ -512,6 +515,11 @@ def _model(problem: _Problem, parameters: np.ndarray) -> EuclideanModel:
     rms = float(np.sqrt(np.sum(residuals**2) / (pixels / 2)))
     translations = np.vstack([np.zeros(3), translations])
     return EuclideanModel(K, v, rotations, translations, points, rms)
+
+
+def first_motion_angle(x: np.ndarray) -> np.ndarray:
+    """`(...)` the rotation angle |r_1| (rad) of the first motion of `(..., N)` parameters."""
+    return np.linalg.norm(x[..., FIRST_ROTATION], axis=-1)
 
 
 def model_parameters(model: EuclideanModel) -> np.ndarray:

@@ -12,6 +12,7 @@ from drake_ibvs.errors import DrakeIbvsError
 from drake_ibvs.geometry.bundle_adjustment import (
     EuclideanModel,
     ImageFramePrior,
+    first_motion_angle,
     is_admissible,
     model_parameters,
     most_plausible,
@@ -364,7 +365,7 @@ class _ConflictDecided:
 
     def __call__(self, iteration: int, x: np.ndarray, cost: np.ndarray) -> np.ndarray:
         self.costs.append(float(cost[0]))
-        self.shifts.append(abs(float(np.linalg.norm(x[0, 8:11])) - self.angle))
+        self.shifts.append(abs(float(first_motion_angle(x[0])) - self.angle))
         if self.costs[-1] < self.threshold or self.shifts[-1] > self.angle_limit:
             return np.ones(1, dtype=bool)
         if len(self.costs) <= REFIT_WINDOW:

@@ -23,7 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_ibvs.geometry.bundle_adjustment import ImageFramePrior, _Problem
+from drake_ibvs.geometry.bundle_adjustment import (
+    FIRST_ROTATION,
+    ImageFramePrior,
+    _Problem,
+    first_motion_angle,
+)
 
 #: Relative step of the central differences (of each parameter's scale).
 DIFFERENCE_STEP = 1e-6
@@ -234,7 +239,7 @@ class BundleCovariance:
         x = np.vstack([self.parameters[None], np.asarray(alternatives)])
         residuals = self.problem.evaluate_batch(x, False)
         costs = np.sum(residuals**2, axis=1)
-        angles = np.linalg.norm(x[:, 8:11], axis=1)
+        angles = first_motion_angle(x)
         with np.errstate(over="ignore", invalid="ignore"):
             weights = np.exp(-np.maximum(costs - costs[0], 0.0) / (2.0 * self.noise_px**2))
         weights = np.where(np.isfinite(weights), weights, 0.0)
@@ -247,9 +252,9 @@ class BundleCovariance:
     def angle_sd(self) -> float:
         """Standard deviation of the rotation angle |r_1| (rad): the linearised one, and
         the spread of the other fits (:meth:`with_alternatives`)."""
-        r1 = self.parameters[8:11]
+        r1 = self.parameters[FIRST_ROTATION]
         gradient = np.zeros(len(self.root))
-        gradient[8:11] = r1 / max(np.linalg.norm(r1), 1e-300)
+        gradient[FIRST_ROTATION] = r1 / max(np.linalg.norm(r1), 1e-300)
         linear = float(np.linalg.norm(gradient @ self.root))
         return float(np.sqrt(linear**2 + self.alternative_angle_variance))
 
