@@ -225,6 +225,17 @@ class _Adjusted:
     frame_prior: ImageFramePrior | None
 
 
+def _fit_covariance(
+    recon: Reconstruction,
+    canonical: tuple[np.ndarray, np.ndarray],
+    fit: _Adjusted,
+    scene_points: np.ndarray,
+) -> BundleCovariance:
+    """The :class:`BundleCovariance` of the most plausible fit of `fit`, with its priors."""
+    parameters, priors = model_parameters(fit.model), (fit.prior_weight, fit.frame_prior)
+    return _covariance(recon, canonical, parameters, *priors, scene_points)
+
+
 def _adjust(
     recon: Reconstruction,
     planes: list[np.ndarray],
@@ -420,10 +431,7 @@ def estimate_bundle(
             "correspondences"
         )
     priors = fit.prior_weight > 0 or fit.frame_prior is not None
-    covariance = _covariance(
-        recon, canonical, model_parameters(fit.model), fit.prior_weight, fit.frame_prior,
-        scene_points,
-    )  # fmt: skip
+    covariance = _fit_covariance(recon, canonical, fit, scene_points)
     free = None
     if priors:
         # the refit is planned from only where the pixels fix the angle (_unbiased, which
@@ -441,10 +449,7 @@ def estimate_bundle(
             weak = _adjust(recon, planes, scene_points, CONFLICT_PRIOR_SCALE, len(seed_planes))
             if weak.model is not None:
                 fit, free = weak, None
-                covariance = _covariance(
-                    recon, canonical, model_parameters(fit.model), fit.prior_weight,
-                    fit.frame_prior, scene_points,
-                )  # fmt: skip
+                covariance = _fit_covariance(recon, canonical, fit, scene_points)
     finals, model = fit.finals, fit.model
     warnings = ()
     limit = POOR_FIT_RATIO * recon.epipolar_rms_px + POOR_FIT_FLOOR_PX
