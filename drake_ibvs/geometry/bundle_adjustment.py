@@ -22,6 +22,7 @@ Every estimate of this form is exactly a displacement conjugate, so its eigenval
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -200,7 +201,10 @@ class _Problem:
             terms[..., -2] = (e1 - frame.centres[:, 1]) / frame.size
             terms[..., -1] = 0.5 * np.log(trace / (2 * w22 * frame.size**2))
         residuals = (terms * weights).reshape(len(W), -1)  # per camera
-        return residuals, lambda: self._prior_jacobian(cameras, e0, e1, w22, trace, skew, aspect)
+        jacobian_of = functools.partial(
+            self._prior_jacobian, cameras, e0, e1, w22, trace, skew, aspect
+        )
+        return residuals, jacobian_of
 
     def _prior_jacobian(self, cameras, e0, e1, w22, trace, skew, aspect) -> np.ndarray:
         """The Jacobian `(C, T, 8)` of :meth:`_prior`, from its intermediate `(C, 2)` values."""
@@ -315,8 +319,8 @@ class _Problem:
         if self.num_prior:
             prior, prior_jacobian_of = self._prior(cameras)
             residuals = np.concatenate([residuals, prior], axis=1)
-        jacobian_of = lambda: self._jacobian(  # noqa: E731
-            points, rotations, derivatives, Z, cameras, w, uv, prior_jacobian_of
+        jacobian_of = functools.partial(
+            self._jacobian, points, rotations, derivatives, Z, cameras, w, uv, prior_jacobian_of
         )
         return residuals, jacobian_of
 
