@@ -29,7 +29,8 @@ from tqdm import tqdm
 
 from drake_ibvs.geometry import plan_trajectory
 from drake_ibvs.geometry.motion import rigid_motion
-from drake_ibvs.testing.synthetic_tasks import PlanningTask
+from drake_ibvs.geometry.triangulation import triangulate
+from drake_ibvs.testing.synthetic_tasks import PlanningTask, StereoRig
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import planner as bench  # noqa: E402
@@ -37,35 +38,22 @@ import planner as bench  # noqa: E402
 DEFAULT_OUTPUT = Path(__file__).resolve().parent / "results" / "angle_bound.json"
 
 
-def _project(cameras: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """`(2, M, 2)` pixels of `(M, 3)` points in the `(2, 3, 4)` cameras."""
-    h = points @ cameras[:, :, :3].transpose(0, 2, 1) + cameras[:, None, :, 3]
-    return h[..., :2] / h[..., 2:]
-
-
-def calibrated_angle(cameras: np.ndarray, initial: np.ndarray, goal: np.ndarray) -> float:
+def calibrated_angle(rig: StereoRig, initial: np.ndarray, goal: np.ndarray) -> float:
     """The rotation angle (rad) of the least-squares rigid motion of `(2, M, 2)` pixels.
 
     Unknowns: the rotation vector and translation of the motion and the `(M, 3)` points at
-    the initial pose; residuals: the pixel errors of both poses in both known cameras.
+    the initial pose; residuals: the pixel errors of both poses in the rig's known cameras.
     """
-    triangulated = [
-        cv2.triangulatePoints(cameras[0], cameras[1], image[0].T, image[1].T)
-        for image in (initial, goal)
-    ]
-    source, target = (X[:3].T / X[3][:, None] for X in triangulated)
+    homogeneous = [triangulate(rig.left, rig.right, *image) for image in (initial, goal)]
+    source, target = (X[:, :3] / X[:, 3:] for X in homogeneous)
     R, t = rigid_motion(source, target)
     start = np.concatenate([cv2.Rodrigues(R)[0].ravel(), t, source.ravel()])
 
     def residuals(x: np.ndarray) -> np.ndarray:
         points = x[6:].reshape(-1, 3)
         moved = points @ cv2.Rodrigues(x[:3])[0].T + x[3:6]
-        return np.concatenate(
-            [
-                (_project(cameras, points) - initial).ravel(),
-                (_project(cameras, moved) - goal).ravel(),
-            ]
-        )
+        errors = [rig.project(points) - initial, rig.project(moved) - goal]
+        return np.concatenate([e.ravel() for e in errors])
 
     fit = least_squares(residuals, start, method="lm", xtol=1e-12, ftol=1e-12)
     return float(np.linalg.norm(fit.x[:3]))
@@ -74,7 +62,7 @@ def calibrated_angle(cameras: np.ndarray, initial: np.ndarray, goal: np.ndarray)
 def measure(task: PlanningTask, index: int, args: argparse.Namespace) -> dict[str, float]:
     images = bench.measure_task(task, args.seed, index, args.noise)
     truth = task.true_rotation_angle
-    bound = calibrated_angle(task.rig.cameras, images.initial, images.goal)
+    bound = calibrated_angle(task.rig, images.initial, images.goal)
     record = {"task": index, "calibrated_deg": float(np.rad2deg(abs(bound - truth)))}
     try:
         plan = plan_trajectory(**images.plan_arguments(6, task.knot_index))
